@@ -1,5 +1,6 @@
 //! Criterion benches of the core kernels: the J grid minimum (pairs of
 //! controller × frequency), the peak refinement, and the closed-loop roots.
+use _native::count::{Counter, Walk};
 use _native::criterion::{grid_minimum, refine_peak, FrequencyData, Pairs, Row, RowCoeffs, TILE};
 use _native::roots::{RootFinder, Workspace};
 use _native::{charpoly::CharPoly, DelayModel, Plant};
@@ -80,7 +81,7 @@ fn roots(c: &mut Criterion) {
             cstr().approximate(DelayModel::PadeCascade(2)).unwrap(),
         ),
     ] {
-        let f = RootFinder::new(CharPoly::new(&plant));
+        let f = RootFinder::new(&plant);
         c.bench_function(name, |b| {
             b.iter_batched_ref(
                 Workspace::default,
@@ -101,6 +102,16 @@ fn roots(c: &mut Criterion) {
         });
         g.finish();
     }
+    // The argument-principle count alone, on the stability line.
+    let plant = cstr();
+    let counter = Counter::new(&CharPoly::new(&plant), plant.frequency_scale());
+    c.bench_function("count_exact_delay", |b| {
+        b.iter_batched_ref(
+            Walk::default,
+            |walk| counter.count(black_box(0.8), 0.03, 0.0, walk),
+            BatchSize::SmallInput,
+        )
+    });
 }
 
 criterion_group!(benches, kernel, roots);

@@ -22,6 +22,20 @@ impl CharPoly {
         Self::from_parts(plant.num(), plant.den(), plant.delay())
     }
 
+    /// The loop under a P controller, den(s) + kp·num(s)·exp(-delay·s): the
+    /// PI loop with ki = 0 and the controller's root at s = 0 cancelled.
+    /// (ki multiplies a zero polynomial here.)
+    pub fn proportional(plant: &Plant) -> Self {
+        let a = plant.den().to_vec();
+        let len = a.len().max(plant.num().len());
+        CharPoly {
+            bs: poly::pad(plant.num(), len),
+            b: vec![0.0; len],
+            a: poly::pad(&a, len),
+            delay: plant.delay(),
+        }
+    }
+
     fn from_parts(num: &[f64], den: &[f64], delay: f64) -> Self {
         let mut a = den.to_vec();
         a.push(0.0);

@@ -2,6 +2,7 @@
 //! D-decomposition of the PI parameter plane. Pure Rust; the Python glue is
 //! in `py.rs`, behind the `python` feature.
 pub mod charpoly;
+pub mod count;
 pub mod criterion;
 pub mod error;
 pub mod plant;
@@ -81,7 +82,7 @@ pub fn contains(plant: &Plant, region: DRegion, kp: &[f64], ki: &[f64]) -> Resul
 
 /// Spectral abscissa max Re s of the closed loop at each (kp, ki).
 pub fn abscissa(plant: &Plant, kp: &[f64], ki: &[f64]) -> Result<Vec<f64>> {
-    let f = RootFinder::new(charpoly::CharPoly::new(plant));
+    let f = RootFinder::new(plant);
     map_pairs(kp, ki, |p, i, ws| f.abscissa(p, i, ws, true))
 }
 

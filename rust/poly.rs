@@ -95,13 +95,27 @@ pub fn pad(p: &[f64], len: usize) -> Vec<f64> {
 /// q(z) = p(z + a), by repeated synthetic division (exact for a = 0).
 pub fn taylor_shift(p: &[f64], a: f64) -> Vec<f64> {
     let mut q = p.to_vec();
+    taylor_shift_in_place(&mut q, a);
+    q
+}
+
+/// `taylor_shift` without allocating.
+pub fn taylor_shift_in_place(q: &mut [f64], a: f64) {
     let n = q.len();
     for i in 0..n {
         for j in 1..n - i {
             q[j] += a * q[j - 1];
         }
     }
-    q
+}
+
+/// Every root of `p` has a smaller modulus (Fujiwara's bound, 0 for a constant).
+pub fn root_radius(p: &[f64]) -> f64 {
+    let p = strip(p);
+    (1..p.len())
+        .map(|k| (p[k] / p[0]).abs().powf(1.0 / k as f64))
+        .fold(0.0, f64::max)
+        * 2.0
 }
 
 /// True when every root of `a` lies in the open left half plane.
@@ -162,6 +176,12 @@ pub fn roots(p: &[f64], z: &mut Vec<C>, warm: bool) {
     let zeros = p.iter().rev().take_while(|&&c| c == 0.0).count();
     let q = &p[..p.len() - zeros];
     let d = q.len() - 1;
+    if d == 0 {
+        // p = c·s^k: only the exact zeros.
+        z.clear();
+        z.extend(std::iter::repeat_n(C::new(0.0, 0.0), zeros));
+        return;
+    }
     if !(warm && z.len() == zeros + d) {
         z.clear();
         z.extend(initial_guesses(q));
@@ -424,6 +444,16 @@ mod tests {
                 let v = eval(&p, C::from_polar(r, k as f64 * 0.4)).norm();
                 assert!(lo <= v + 1e-12 && v <= hi + 1e-12);
             }
+        }
+    }
+
+    #[test]
+    fn monomials_have_only_zero_roots() {
+        // s^k, k >= 2, warm or cold: used to index past the end.
+        for warm in [false, true] {
+            let mut z = vec![C::new(1.0, 0.0); 3];
+            roots(&[2.0, 0.0, 0.0, 0.0], &mut z, warm);
+            assert_eq!(z, vec![C::new(0.0, 0.0); 3]);
         }
     }
 

@@ -40,7 +40,9 @@ impl DRegion {
     }
 }
 
-/// Decides membership of many controllers for one plant and D-region.
+/// Decides membership of many controllers for one plant and D-region: the
+/// same certified verdict for every caller, false when a root lies on the
+/// edge or cannot be excluded from the region.
 pub struct Membership {
     region: DRegion,
     finder: RootFinder,
@@ -58,25 +60,49 @@ impl Membership {
                  (Plant.approximate) or leave zeta unset",
             ));
         }
-        let cp = CharPoly::new(plant);
         Ok(Membership {
             region,
-            shifted: cp.shifted(region.sigma),
-            finder: RootFinder::new(cp),
+            shifted: CharPoly::new(plant).shifted(region.sigma),
+            finder: RootFinder::new(plant),
         })
+    }
+
+    pub fn region(&self) -> DRegion {
+        self.region
+    }
+
+    pub fn finder(&self) -> &RootFinder {
+        &self.finder
     }
 
     /// True when every closed-loop root lies in the D-region.
     pub fn contains(&self, kp: f64, ki: f64, ws: &mut Workspace) -> bool {
         if self.finder.charpoly().delay > 0.0 {
-            return self.finder.abscissa(kp, ki, ws, false) < -self.region.sigma;
+            return self.finder.left_of(kp, ki, -self.region.sigma, ws);
         }
         if self.region.zeta.is_none() {
             self.shifted.coeffs_into(kp, ki, &mut ws.coeffs);
             return poly::is_hurwitz(&ws.coeffs, &mut ws.buf);
         }
-        self.finder.roots(kp, ki, ws, true);
+        self.finder.rational_roots(kp, ki, ws, true);
         ws.roots.iter().all(|&r| self.region.holds(r))
+    }
+
+    /// `contains` given the certified abscissa at the point (NaN: unknown),
+    /// which settles most points without another count.
+    pub fn contains_given(&self, kp: f64, ki: f64, abscissa: f64, ws: &mut Workspace) -> bool {
+        if self.region.zeta.is_none() && abscissa.is_finite() {
+            let x = -self.region.sigma;
+            // Clear of the edge the abscissa decides; near it, count.
+            let margin = 1e-6 * (x.abs() + abscissa.abs());
+            if abscissa > x + margin {
+                return false;
+            }
+            if abscissa < x - margin {
+                return true;
+            }
+        }
+        self.contains(kp, ki, ws)
     }
 }
 
@@ -257,7 +283,7 @@ mod tests {
         let p = Plant::new(&[1.0, -0.5], &[1.0, 2.0, 3.0, 1.0], 0.0).unwrap();
         let region = DRegion::new(0.1, None).unwrap();
         let m = Membership::new(&p, region).unwrap();
-        let f = RootFinder::new(CharPoly::new(&p));
+        let f = RootFinder::new(&p);
         let mut ws = Workspace::default();
         for i in 0..40 {
             for j in 0..40 {

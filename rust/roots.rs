@@ -1,19 +1,30 @@
 //! Closed-loop roots and the spectral abscissa max Re s, for rational loops
-//! and for the exact-delay quasi-polynomial.
+//! and for the exact-delay quasi-polynomial. Every answer is certified by a
+//! count that does not depend on how the roots were found.
 //!
-//! With a delay the roots are found by Newton on Δ itself, seeded from the
-//! roots of a Padé [m/m] model of the loop, and certified: every root with
-//! |s| >= W satisfies exp(-delay·Re s) = |s·den| / |(kp s + ki)·num| >= g(W),
-//! so lies left of -ln(g(W))/delay. Seeds are trusted in |s| < W = m/delay,
-//! where the Padé error is below 1e-4; when the bound does not clear the
-//! rightmost root found, m is doubled.
+//! - Rational loops: all roots (Aberth–Ehrlich, warm-started along arrays);
+//!   the abscissa α is confirmed by a Routh test of p(z + α + ε).
+//! - Delay loops: Newton on Δ itself from the roots of a Padé model (good
+//!   seeds, never the source of truth), confirmed by the argument-principle
+//!   count (`count.rs`) right of α + ε. When the count finds roots that
+//!   Newton missed, Newton restarts from the frequencies where the count's
+//!   walk passed nearest them; failing that, the abscissa is bracketed by
+//!   bisection on counts alone.
+//!
+//! Warm starts only choose where Newton begins: the certificate makes a
+//! point's answer the same inside an array as alone (to the tolerance ε).
 use crate::charpoly::CharPoly;
-use crate::plant::pade;
+use crate::count::{Counter, Walk};
+use crate::plant::{pade, Plant};
 use crate::poly;
 use num_complex::Complex64 as C;
 
-/// Padé orders tried in turn for delay loops.
-const PADE_ORDERS: [usize; 3] = [6, 12, 24];
+/// Padé order of the model whose roots seed Newton on delay loops.
+const PADE_ORDER: usize = 4;
+/// Certificates are first tried at α + ε with ε this fraction of the
+/// roots' scale, then at 100×, 10⁴× and 10⁶× that: a cluster of k roots is
+/// only defined to eps^(1/k), and no line closer to it can be certified.
+const REL_TOL: f64 = 1e-10;
 
 /// Reusable buffers for one thread's sequence of evaluations.
 #[derive(Default)]
@@ -21,8 +32,10 @@ pub struct Workspace {
     pub coeffs: Vec<f64>,
     pub roots: Vec<C>,
     pub buf: Vec<f64>,
-    /// Roots of each Padé model at the previous point: warm starts.
-    pade: [Vec<C>; PADE_ORDERS.len()],
+    pub walk: Walk,
+    shifted: Vec<f64>,
+    /// Roots of the Padé model at the previous point: warm starts.
+    pade: Vec<C>,
     /// Roots at the point before the previous one: with `roots`, a linear
     /// predictor for evenly spaced points (grid rows).
     before: Vec<C>,
@@ -46,88 +59,269 @@ fn extrapolate(now: &mut [C], before: &mut Vec<C>) {
 /// What the core needs to find the roots of one plant's loops.
 pub struct RootFinder {
     cp: CharPoly,
-    /// Padé models of the loop, one per order in `PADE_ORDERS` (delay only).
-    models: Vec<CharPoly>,
+    /// The Padé model of the loop (delay only).
+    model: Option<CharPoly>,
+    /// The argument-principle counter (delay only).
+    counter: Option<Counter>,
+    /// A frequency scale of the plant (the floor of every tolerance).
+    scale: f64,
 }
 
 impl RootFinder {
-    pub fn new(cp: CharPoly) -> Self {
-        let models = if cp.delay > 0.0 {
-            PADE_ORDERS
-                .iter()
-                .map(|&m| {
-                    let (pn, pd) = pade(cp.delay, m);
-                    cp.with_delay_model(&pn, &pd)
-                })
-                .collect()
+    pub fn new(plant: &Plant) -> Self {
+        Self::from_charpoly(CharPoly::new(plant), plant.frequency_scale())
+    }
+
+    /// The finder for the loop under a P controller (kp only, ki ignored).
+    pub fn proportional(plant: &Plant) -> Self {
+        Self::from_charpoly(CharPoly::proportional(plant), plant.frequency_scale())
+    }
+
+    fn from_charpoly(cp: CharPoly, scale: f64) -> Self {
+        let (model, counter) = if cp.delay > 0.0 {
+            let (pn, pd) = pade(cp.delay, PADE_ORDER);
+            (
+                Some(cp.with_delay_model(&pn, &pd)),
+                Some(Counter::new(&cp, scale)),
+            )
         } else {
-            Vec::new()
+            (None, None)
         };
-        RootFinder { cp, models }
+        RootFinder {
+            cp,
+            model,
+            counter,
+            scale,
+        }
     }
 
     pub fn charpoly(&self) -> &CharPoly {
         &self.cp
     }
 
-    /// Roots of the loop at (kp, ki) into `ws.roots`: all of them for a
-    /// rational loop; for a delay loop, the rightmost ones. Returns a bound
-    /// on the real part of every root not in `ws.roots`: -inf when the list
-    /// is complete or certified; when even the highest Padé order leaves the
-    /// certificate short, the (then larger) bound itself, so that callers err
-    /// on the side of instability rather than claim what was not shown.
-    /// `warm` reuses `ws.roots` as starting values (rational loops).
-    pub fn roots(&self, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
-        if self.models.is_empty() {
-            self.cp.coeffs_into(kp, ki, &mut ws.coeffs);
-            if warm {
-                extrapolate(&mut ws.roots, &mut ws.before);
-            }
-            poly::roots(&ws.coeffs, &mut ws.roots, warm);
-            return f64::NEG_INFINITY;
+    /// All roots of a rational loop at (kp, ki) into `ws.roots` (`warm`
+    /// reuses the previous ones as starting values).
+    pub fn rational_roots(&self, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) {
+        debug_assert!(self.counter.is_none());
+        self.cp.coeffs_into(kp, ki, &mut ws.coeffs);
+        if warm {
+            extrapolate(&mut ws.roots, &mut ws.before);
         }
-        let delay = self.cp.delay;
-        let mut found: Vec<C> = Vec::new();
-        let mut unseen = f64::INFINITY;
-        for (k, (model, &m)) in self.models.iter().zip(&PADE_ORDERS).enumerate() {
-            model.coeffs_into(kp, ki, &mut ws.coeffs);
-            let seeds = &mut ws.pade[k];
-            poly::roots(&ws.coeffs, seeds, true);
-            let w = m as f64 / delay;
-            seeds.sort_by(|a, b| b.re.total_cmp(&a.re));
-            found.clear();
-            let mut alpha = f64::NEG_INFINITY;
-            for &seed in seeds.iter().filter(|z| z.norm() < 1.2 * w) {
-                // In the band the seeds sit within ~1e-4 relative of true roots, so
-                // one far left of the best root found cannot overtake it.
-                if seed.re < alpha - 0.1 / delay {
-                    break;
-                }
-                if let Some(r) = self.newton(seed, kp, ki) {
-                    if !found
-                        .iter()
-                        .any(|f| (f - r).norm() <= 1e-9 * (1.0 + r.norm()))
-                    {
-                        found.push(r);
-                        alpha = alpha.max(r.re);
-                    }
-                }
+        poly::roots(&ws.coeffs, &mut ws.roots, warm);
+    }
+
+    /// True when every closed-loop root is shown to lie strictly left of
+    /// Re s = x; false when one lies on or right of it, or when that cannot
+    /// be excluded in double precision.
+    pub fn left_of(&self, kp: f64, ki: f64, x: f64, ws: &mut Workspace) -> bool {
+        match &self.counter {
+            Some(c) => c.count(kp, ki, x, &mut ws.walk) == Some(0),
+            None => {
+                self.cp.coeffs_into(kp, ki, &mut ws.coeffs);
+                rational_left_of(&ws.coeffs, x, &mut ws.shifted, &mut ws.buf)
             }
-            unseen = self.left_bound(kp, ki, w);
-            if unseen < alpha {
-                unseen = f64::NEG_INFINITY;
+        }
+    }
+
+    /// max Re s over the closed-loop roots, certified: no root lies right of
+    /// the value returned (beyond a relative 1e-10 of the roots' scale, more
+    /// where roots cluster). NaN when no certificate could be had.
+    pub fn abscissa(&self, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
+        match &self.counter {
+            Some(c) => self.delay_abscissa(c, kp, ki, ws, warm),
+            None => self.rational_abscissa(kp, ki, ws, warm),
+        }
+    }
+
+    fn tolerance(&self, root: C) -> f64 {
+        REL_TOL * (root.norm() + self.scale)
+    }
+
+    fn rational_abscissa(&self, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
+        let ok = |ws: &mut Workspace| {
+            let Some(top) = ws
+                .roots
+                .iter()
+                .copied()
+                .max_by(|a, b| a.re.total_cmp(&b.re))
+            else {
+                // A constant polynomial: no roots at all.
+                return Some(f64::NEG_INFINITY);
+            };
+            if !ws.roots.iter().all(|z| z.is_finite()) {
+                // Roots beyond doubles (coefficients spanning ~1e600).
+                return None;
+            }
+            let scale = ws.roots.iter().map(|z| z.norm()).fold(0.0, f64::max);
+            let tol = REL_TOL * (scale + self.scale);
+            [1.0, 1e2, 1e4].into_iter().find_map(|k| {
+                rational_left_of(&ws.coeffs, top.re + k * tol, &mut ws.shifted, &mut ws.buf)
+                    .then_some(top.re)
+            })
+        };
+        self.rational_roots(kp, ki, ws, warm);
+        if let Some(a) = ok(ws) {
+            return a;
+        }
+        // A warm start may have lost a root: start cold.
+        self.rational_roots(kp, ki, ws, false);
+        if let Some(a) = ok(ws) {
+            return a;
+        }
+        let lo = ws
+            .roots
+            .iter()
+            .map(|z| z.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let hi = poly::root_radius(&ws.coeffs);
+        if !(lo.is_finite() && hi.is_finite()) {
+            return f64::NAN;
+        }
+        let tol = REL_TOL * (hi + self.scale);
+        let coeffs = ws.coeffs.clone();
+        bisect(lo, hi, tol, |x| {
+            rational_left_of(&coeffs, x, &mut ws.shifted, &mut ws.buf)
+        })
+    }
+
+    fn delay_abscissa(&self, c: &Counter, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
+        let model = self.model.as_ref().expect("delay loops have a Padé model");
+        let delay = self.cp.delay;
+        model.coeffs_into(kp, ki, &mut ws.coeffs);
+        poly::roots(&ws.coeffs, &mut ws.pade, warm);
+        ws.pade.sort_by(|a, b| b.re.total_cmp(&a.re));
+        let band = 1.2 * PADE_ORDER as f64 / delay;
+        let mut found = std::mem::take(&mut ws.roots);
+        found.clear();
+        // One of each conjugate pair (Newton's conjugate is the other root),
+        // rightmost first, until the next seed lies in a clear gap below the
+        // roots found: the certificate's line goes there.
+        let upper = |z: &&C| z.norm() < band && z.im >= -1e-8 * (z.norm() + self.scale);
+        let mut seeds = ws.pade.iter().filter(upper).peekable();
+        let mut below = None;
+        while let Some(&seed) = seeds.next() {
+            if let Some(r) = self.newton(seed, kp, ki) {
+                self.insert_root(&mut found, r);
+            }
+            let (Some(lowest), Some(next)) = (
+                found.iter().map(|z| z.re).reduce(f64::min),
+                seeds.peek().map(|z| z.re),
+            ) else {
+                continue;
+            };
+            let top = found.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+            if lowest - next > 0.05 * (top.abs() + self.scale) {
+                below = Some(0.5 * (lowest + next));
                 break;
             }
         }
-        ws.roots.clear();
-        ws.roots.extend_from_slice(&found);
-        unseen
+        found.sort_by(|a, b| b.re.total_cmp(&a.re));
+        let certified = self.certify_found(c, kp, ki, &found, below, ws);
+        let mut best = found.first().copied();
+        ws.roots = found;
+        if let Some(alpha) = certified {
+            return alpha;
+        }
+        let mut widen = 1.0;
+        for _ in 0..8 {
+            let Some(top) = best else { break };
+            let tol = widen * self.tolerance(top);
+            let x = top.re + tol;
+            if c.count(kp, ki, x, &mut ws.walk) == Some(0) {
+                return top.re;
+            }
+            // Roots right of x that Newton missed, or a cluster at the top:
+            // restart from where the walk passed nearest them.
+            let mut moved = false;
+            for &(g, w) in &ws.walk.seeds {
+                for start in [C::new(x + g, w), C::new(x, w)] {
+                    if let Some(r) = self.newton(start, kp, ki) {
+                        if r.re > top.re + 0.5 * tol {
+                            best = Some(r);
+                            moved = true;
+                        }
+                    }
+                }
+            }
+            if !moved {
+                widen *= 100.0;
+                if widen > 1e6 {
+                    break;
+                }
+            }
+        }
+        // Bracket by counts alone: N(hi) = 0, and N(lo) > 0 (or a root on it).
+        let Some(hi) = c.abscissa_bound(kp, ki, &mut ws.walk) else {
+            return f64::NAN;
+        };
+        let lo = match best {
+            Some(b) => b.re,
+            None => {
+                // No root found at all: step down to a line with roots right of it.
+                let mut x = -self.scale;
+                loop {
+                    if c.count(kp, ki, x, &mut ws.walk) != Some(0) {
+                        break x;
+                    }
+                    if -x * delay > 500.0 {
+                        return f64::NAN;
+                    }
+                    x *= 2.0;
+                }
+            }
+        };
+        let tol = REL_TOL * (hi.abs() + lo.abs() + self.scale);
+        bisect(lo, hi, tol, |x| c.count(kp, ki, x, &mut ws.walk) == Some(0))
     }
 
-    /// max Re s over the closed-loop roots.
-    pub fn abscissa(&self, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
-        let unseen = self.roots(kp, ki, ws, warm);
-        ws.roots.iter().map(|z| z.re).fold(unseen, f64::max)
+    /// Adds a root found by Newton, and its conjugate, unless already there.
+    fn insert_root(&self, found: &mut Vec<C>, mut r: C) {
+        let size = r.norm() + self.scale;
+        if r.im.abs() <= 1e-9 * size {
+            r.im = 0.0;
+        }
+        for z in [r, r.conj()] {
+            if !found.iter().any(|f| (f - z).norm() <= 1e-8 * size) {
+                found.push(z);
+            }
+        }
+    }
+
+    /// The abscissa when the roots found (sorted, rightmost first) are all
+    /// the roots right of a line: the count there must equal the number
+    /// found above it. The line is `below` (a clear gap under every root
+    /// found) or, failing that, in the first clear gap among them, so that
+    /// it stays clear of every root found and the walk is short.
+    fn certify_found(
+        &self,
+        c: &Counter,
+        kp: f64,
+        ki: f64,
+        found: &[C],
+        below: Option<f64>,
+        ws: &mut Workspace,
+    ) -> Option<f64> {
+        let top = found.first()?;
+        let (x, above) = match below {
+            Some(x) => (x, found.len()),
+            None => {
+                let gap = 1e-3 * (top.norm() + self.scale);
+                let above = (1..found.len())
+                    .find(|&i| found[i - 1].re - found[i].re > gap)
+                    .unwrap_or(found.len());
+                // Below every root found, but not so far that the line meets
+                // the delay's chain of roots (or an e^{τ|x|} beyond doubles).
+                let x = match found.get(above) {
+                    Some(next) => 0.5 * (found[above - 1].re + next.re),
+                    None => {
+                        let lowest = found[above - 1];
+                        lowest.re - 0.1 * (lowest.norm() + 1.0 / self.cp.delay)
+                    }
+                };
+                (x, above)
+            }
+        };
+        (c.count(kp, ki, x, &mut ws.walk) == Some(above)).then_some(top.re)
     }
 
     fn newton(&self, mut s: C, kp: f64, ki: f64) -> Option<C> {
@@ -138,68 +332,96 @@ impl RootFinder {
                 return None;
             }
             s -= step;
-            if step.norm_sqr() <= 1e-26 * (1.0 + s.norm_sqr()) {
+            if step.norm_sqr() <= 1e-26 * (self.scale * self.scale + s.norm_sqr()) {
                 return Some(s);
             }
         }
         // Slow (multiple-root) convergence still ends close enough.
         let (v, d) = self.cp.eval_with_derivative(s, kp, ki);
-        ((v / d).norm() <= 1e-8 * (1.0 + s.norm())).then_some(s)
+        ((v / d).norm() <= 1e-8 * (self.scale + s.norm())).then_some(s)
     }
+}
 
-    /// Every root with |s| >= w lies left of the returned abscissa.
-    fn left_bound(&self, kp: f64, ki: f64, w: f64) -> f64 {
-        let (lower_a, _) = poly::modulus_bounds(&self.cp.a, w);
-        let upper = (kp.abs() * w + ki.abs()) * poly::modulus_bounds(&self.cp.b, w).1;
-        if lower_a <= 0.0 {
-            return f64::INFINITY;
-        }
-        if upper == 0.0 {
-            return f64::NEG_INFINITY;
-        }
-        -(lower_a / upper).ln() / self.cp.delay
+/// Every root of the polynomial `p` strictly left of Re s = x (Routh on p(z + x)).
+fn rational_left_of(p: &[f64], x: f64, shifted: &mut Vec<f64>, buf: &mut Vec<f64>) -> bool {
+    shifted.clear();
+    shifted.extend_from_slice(p);
+    poly::taylor_shift_in_place(shifted, x);
+    poly::is_hurwitz(shifted, buf)
+}
+
+/// The least x in (lo, hi] that `clear` accepts, to `tol`, given that it
+/// accepts hi and (by monotonicity) every larger x. Returns the accepted
+/// end, so that the answer errs towards instability.
+fn bisect(mut lo: f64, mut hi: f64, tol: f64, mut clear: impl FnMut(f64) -> bool) -> f64 {
+    if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
+        return hi;
     }
+    for _ in 0..200 {
+        if hi - lo <= tol {
+            break;
+        }
+        let mid = 0.5 * (lo + hi);
+        if clear(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::Plant;
 
-    #[test]
-    fn delay_roots_solve_the_quasi_polynomial() {
-        let p = Plant::new(&[1.308], &[84.347, 19.756, 1.0], 4.896).unwrap();
-        let rf = RootFinder::new(CharPoly::new(&p));
-        let mut ws = Workspace::default();
-        let alpha = rf.abscissa(2.0, 0.2, &mut ws, false);
-        assert!(alpha.is_finite());
-        for &r in &ws.roots {
-            let (v, _) = rf.charpoly().eval_with_derivative(r, 2.0, 0.2);
-            assert!(v.norm() < 1e-9, "{r}: {v}");
-        }
+    fn finder(num: &[f64], den: &[f64], delay: f64) -> RootFinder {
+        RootFinder::new(&Plant::new(num, den, delay).unwrap())
     }
 
     #[test]
-    fn uncertified_loops_err_towards_instability() {
-        // A gain so large that even Padé 24 cannot certify the band: whatever
-        // the roots found, the reported abscissa must not claim stability.
-        let p = Plant::new(&[1.308], &[84.347, 19.756, 1.0], 4.896).unwrap();
-        let rf = RootFinder::new(CharPoly::new(&p));
+    fn delay_abscissa_is_a_root_with_none_right_of_it() {
+        let rf = finder(&[1.308], &[84.347, 19.756, 1.0], 4.896);
         let mut ws = Workspace::default();
-        assert!(rf.abscissa(1e9, 0.0, &mut ws, false) > 0.0);
+        for (kp, ki) in [(2.0, 0.2), (0.6, 0.04), (-0.5, 0.01), (5.0, 1.0)] {
+            let alpha = rf.abscissa(kp, ki, &mut ws, false);
+            assert!(alpha.is_finite());
+            let c = rf.counter.as_ref().unwrap();
+            assert_eq!(c.count(kp, ki, alpha + 1e-6, &mut ws.walk), Some(0));
+            assert!(c.count(kp, ki, alpha - 1e-6, &mut ws.walk).unwrap() >= 1);
+        }
     }
 
     #[test]
     fn integrator_with_delay_crosses_at_pi_over_two() {
         // G = exp(-s)/s under P control: Δ = s(s + kp e^{-s}), whose pair
         // crosses the axis at kp = pi/2, s = ±j pi/2 (s = 0 stays a root).
-        let p = Plant::new(&[1.0], &[1.0, 0.0], 1.0).unwrap();
-        let rf = RootFinder::new(CharPoly::new(&p));
+        let rf = finder(&[1.0], &[1.0, 0.0], 1.0);
         let mut ws = Workspace::default();
         let kc = std::f64::consts::FRAC_PI_2;
-        assert!(rf.abscissa(kc * 0.99, 0.0, &mut ws, false).abs() < 1e-12);
+        assert!(rf.abscissa(kc * 0.99, 0.0, &mut ws, false).abs() < 1e-9);
         assert!(rf.abscissa(kc * 1.01, 0.0, &mut ws, false) > 1e-3);
-        rf.roots(kc, 0.0, &mut ws, false);
-        assert!(ws.roots.iter().any(|r| (r - C::new(0.0, kc)).norm() < 1e-9));
+        assert!(!rf.left_of(kc * 0.99, 0.0, 0.0, &mut ws));
+    }
+
+    #[test]
+    fn p_controller_loop_has_no_root_at_the_origin() {
+        // exp(-s)/s under P control: s + kp e^{-s}, stable for 0 < kp < π/2.
+        let rf = RootFinder::proportional(&Plant::new(&[1.0], &[1.0, 0.0], 1.0).unwrap());
+        let mut ws = Workspace::default();
+        assert!(rf.left_of(1.0, 0.0, 0.0, &mut ws));
+        assert!(!rf.left_of(1.6, 0.0, 0.0, &mut ws));
+        assert!(!rf.left_of(-0.1, 0.0, 0.0, &mut ws));
+    }
+
+    #[test]
+    fn double_root_at_the_origin_is_not_stable() {
+        // G = 1/s, kp = ki = 0: Δ = s² (with or without a delay).
+        for delay in [0.0, 1.0] {
+            let rf = finder(&[1.0], &[1.0, 0.0], delay);
+            let mut ws = Workspace::default();
+            assert!(!rf.left_of(0.0, 0.0, 0.0, &mut ws));
+            assert!(rf.abscissa(0.0, 0.0, &mut ws, true).abs() < 1e-6);
+        }
     }
 }

@@ -5,7 +5,7 @@ use crate::criterion::{
 };
 use crate::error::{Error, Result};
 use crate::plant::Plant;
-use crate::region::DRegion;
+use crate::region::{DRegion, Membership};
 use crate::roots::{RootFinder, Workspace};
 use rayon::prelude::*;
 
@@ -80,24 +80,49 @@ impl Peaks<'_> {
     }
 }
 
-/// Roots of each controller's loop: abscissa and D-region membership.
+/// Closed-loop stability, the condition for a finite J. ki = 0 is a P
+/// controller: its loop den + kp·num·e^{-τs} has no root at s = 0 (the
+/// D-decomposition keeps that root, and ki = 0 out of every region).
+struct Stability {
+    pi: Membership,
+    p: RootFinder,
+}
+
+impl Stability {
+    fn new(plant: &Plant) -> Result<Self> {
+        Ok(Stability {
+            pi: Membership::new(plant, DRegion::new(0.0, None)?)?,
+            p: RootFinder::proportional(plant),
+        })
+    }
+
+    /// `abscissa`: the PI loop's certified abscissa if known (else NaN).
+    fn holds(&self, kp: f64, ki: f64, abscissa: f64, ws: &mut Workspace) -> bool {
+        if ki == 0.0 {
+            self.p.left_of(kp, 0.0, 0.0, ws)
+        } else {
+            self.pi.contains_given(kp, ki, abscissa, ws)
+        }
+    }
+}
+
+/// Each controller's certified abscissa, D-region membership and stability
+/// (the verdicts `contains` gives).
 fn roots_into(
-    finder: &RootFinder,
-    region: DRegion,
-    kp: &[f64],
-    ki: &[f64],
+    admit: &Membership,
+    stab: &Stability,
+    (kp, ki): (&[f64], f64),
     ws: &mut Workspace,
     abscissa: &mut [f64],
     admissible: &mut [bool],
+    stable: &mut [bool],
 ) {
     for i in 0..kp.len() {
-        finder.roots(kp[i], ki[i], ws, true);
-        abscissa[i] = ws
-            .roots
-            .iter()
-            .map(|z| z.re)
-            .fold(f64::NEG_INFINITY, f64::max);
-        admissible[i] = ws.roots.iter().all(|&r| region.holds(r));
+        let a = admit.finder().abscissa(kp[i], ki, ws, true);
+        abscissa[i] = a;
+        admissible[i] = admit.contains_given(kp[i], ki, a, ws);
+        // sigma >= 0: admissible loops are stable.
+        stable[i] = admissible[i] || stab.holds(kp[i], ki, a, ws);
     }
 }
 
@@ -123,7 +148,8 @@ pub fn sweep(
             "a damping sector cannot hold with an exact delay",
         ));
     }
-    let finder = RootFinder::new(crate::charpoly::CharPoly::new(plant));
+    let admit = Membership::new(plant, region)?;
+    let stab = Stability::new(plant)?;
     let peaks = Peaks {
         plant,
         fd: FrequencyData::new(plant, w),
@@ -149,8 +175,8 @@ pub fn sweep(
         .for_each(|(r, (((j, wp), a), ad))| {
             let mut ws = Workspace::default();
             let ki = ki_axis[r];
-            roots_into(&finder, region, kp_axis, &vec![ki; nx], &mut ws, a, ad);
-            let stable: Vec<bool> = a.iter().map(|&a| a < 0.0).collect();
+            let mut stable = vec![false; nx];
+            roots_into(&admit, &stab, (kp_axis, ki), &mut ws, a, ad, &mut stable);
             let coeffs = RowCoeffs::new(&peaks.fd, ki);
             let tile = |s: usize, e: usize| Row {
                 kp: &kp_axis[s..e],
@@ -170,13 +196,13 @@ pub fn sensitivity_peak(
     w1: f64,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
     check_frequencies(w, w1)?;
-    let finder = RootFinder::new(crate::charpoly::CharPoly::new(plant));
+    let stab = Stability::new(plant)?;
     let peaks = Peaks {
         plant,
         fd: FrequencyData::new(plant, w),
         w1,
     };
-    let stable = crate::map_pairs(kp, ki, |p, i, ws| finder.abscissa(p, i, ws, true) < 0.0)?;
+    let stable = crate::map_pairs(kp, ki, |p, i, ws| stab.holds(p, i, f64::NAN, ws))?;
     let (mut j, mut w_peak) = (vec![0.0; kp.len()], vec![0.0; kp.len()]);
     let n = TILE * 4;
     j.par_chunks_mut(n)

@@ -53,7 +53,8 @@ def test_abscissa_and_mask_match_the_region(swept):
     np.testing.assert_array_equal(
         s.admissible[clear], hinfpi.contains(plant, gp, gi, sigma=sigma)[clear]
     )
-    assert np.all(np.isinf(s.J[s.abscissa >= 0]))
+    # ki = 0 is a P controller: its loop has no root at s = 0, so J may be finite.
+    assert np.all(np.isinf(s.J[(s.abscissa >= 0) & (gi != 0)]))
 
 
 def test_best_is_admissible_and_beats_the_grid(swept):

@@ -13,6 +13,7 @@ __all__ = [
     "PlantError",
     "ShapeError",
     "InternalError",
+    "UncertifiedWarning",
 ]
 
 
@@ -38,3 +39,9 @@ class ShapeError(ArgumentError):
 
 class InternalError(HinfpiError, RuntimeError):
     """The numerical core failed; this is a bug, please report it."""
+
+
+class UncertifiedWarning(HinfpiError, RuntimeWarning):
+    """A result could not be certified in double precision (a root on the
+    boundary to rounding, or a loop too large for doubles); it is reported as
+    NaN, and verdicts built on it err towards instability."""

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import json
+import math
+import warnings
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -11,6 +12,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _native
 from ._arrays import gain_pair
+from ._json import dumps
+from .errors import ArgumentError, UncertifiedWarning
 from .plant import Plant
 from .region import _check_plant, region
 
@@ -18,17 +21,42 @@ __all__ = ["abscissa", "max_decay", "MaxDecay"]
 
 
 def abscissa(plant: Plant, kp: ArrayLike, ki: ArrayLike) -> NDArray[np.float64]:
-    """Largest real part of the closed-loop roots at each (kp, ki).
+    """Largest real part of the closed-loop roots at each (kp, ki), certified.
 
     Rational loops: all roots of ``s·den + (kp s + ki)·num`` (Aberth–Ehrlich,
-    warm-started along the input, companion eigenvalues as fallback). Exact
-    delay: the rightmost root of the quasi-polynomial, found by Newton on it
-    from the roots of Padé models of rising order and certified by a bound
-    that puts every other root further left. Vectorised; kp and ki broadcast.
+    warm-started along the input), confirmed by a Routh test of the loop
+    shifted just right of the rightmost root. Exact delay: Newton on the
+    quasi-polynomial from the roots of a Padé model, confirmed by counting
+    the roots right of a line with the argument principle (exact for any
+    ratio of delay to time constants); when the count finds roots Newton
+    missed, the abscissa is bracketed by counts alone. No root lies right of
+    a value returned beyond ~1e-10 of the roots' scale (more where roots
+    cluster, to what double precision can resolve). Warm starts only choose
+    where Newton begins, so a point gives the same answer inside an array as
+    alone. Vectorised; kp and ki broadcast.
+
+    The loop is the PI loop: with ``ki = 0`` it keeps the controller's root at
+    ``s = 0`` (the D-decomposition's real-root boundary), so the abscissa is
+    at least 0 there.
+
+    Returns
+    -------
+    ndarray
+        The broadcast shape of (kp, ki). NaN where no certificate could be had
+        in double precision, with an :class:`~hinfpi.errors.UncertifiedWarning`.
     """
     plant = _check_plant(plant)
     p, i, shape = gain_pair(kp, ki)
-    return _native.abscissa(plant.num, plant.den, plant.delay, p, i).reshape(shape)
+    out = _native.abscissa(plant.num, plant.den, plant.delay, p, i).reshape(shape)
+    bad = int(np.count_nonzero(np.isnan(out)))
+    if bad:
+        warnings.warn(
+            f"abscissa: {bad} of {out.size} point(s) could not be certified in double "
+            "precision and are NaN",
+            UncertifiedWarning,
+            stacklevel=2,
+        )
+    return out
 
 
 @dataclass(frozen=True)
@@ -55,7 +83,7 @@ class MaxDecay:
         return asdict(self)
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict())
+        return dumps(self.to_dict())
 
 
 def max_decay(plant: Plant, *, grid: int = 80, tol: float = 1e-10) -> MaxDecay:
@@ -76,6 +104,10 @@ def max_decay(plant: Plant, *, grid: int = 80, tol: float = 1e-10) -> MaxDecay:
         Nelder–Mead tolerance on the abscissa and on the scaled gains.
     """
     plant = _check_plant(plant)
+    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or not 3 <= grid <= 2000:
+        raise ArgumentError(f"grid: must be an integer in [3, 2000], got {grid!r}")
+    if not (isinstance(tol, (int, float)) and 0.0 < tol < 1.0):
+        raise ArgumentError(f"tol: must be a number in (0, 1), got {tol!r}")
     window = region(plant, 0.0).window
     for _ in range(5):
         value, kp, ki, on_edge = _minimise_abscissa(plant, window, grid, tol)
@@ -96,11 +128,17 @@ def _minimise_abscissa(
     kp0, kp1, ki0, ki1 = window
     w, h = kp1 - kp0, ki1 - ki0
     gp, gi = np.meshgrid(np.linspace(kp0, kp1, grid), np.linspace(ki0, ki1, grid))
-    a = abscissa(plant, gp, gi).ravel()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UncertifiedWarning)
+        a = np.nan_to_num(abscissa(plant, gp, gi).ravel(), nan=np.inf)
 
     def f(x: NDArray[np.float64]) -> float:
-        # Scaled to the unit square so that one tolerance fits both gains.
-        return float(abscissa(plant, kp0 + x[0] * w, ki0 + x[1] * h))
+        # Scaled to the unit square so that one tolerance fits both gains; an
+        # uncertified point (NaN) counts as no better than instability.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UncertifiedWarning)
+            v = float(abscissa(plant, kp0 + x[0] * w, ki0 + x[1] * h))
+        return v if math.isfinite(v) else math.inf
 
     runs = [
         minimize(
