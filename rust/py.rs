@@ -271,9 +271,9 @@ fn sweep<'py>(
     )
 }
 
-/// Step response: (t, y, u) on t_k = k·h, k = 0..=steps.
+/// Step response: (t, y, u) on t_k = k·h, k = 0..=steps, then (y, u) at the times `at`.
 #[pyfunction]
-#[pyo3(signature = (num, den, delay, kp, ki, load, h, steps))]
+#[pyo3(signature = (num, den, delay, kp, ki, load, h, steps, at))]
 #[allow(clippy::too_many_arguments)]
 fn step_response<'py>(
     py: Python<'py>,
@@ -285,6 +285,7 @@ fn step_response<'py>(
     load: bool,
     h: f64,
     steps: usize,
+    at: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let p = plant(py, &num, &den, delay)?;
     let input = if load {
@@ -292,13 +293,16 @@ fn step_response<'py>(
     } else {
         sim::Input::Reference
     };
-    let r = run(py, || sim::step_response(&p, kp, ki, input, h, steps))?;
+    let at = slice(&at, "t")?;
+    let (r, s) = run(py, || sim::step_response(&p, kp, ki, input, h, steps, at))?;
     PyTuple::new(
         py,
         [
             PyArray1::from_vec(py, r.t),
             PyArray1::from_vec(py, r.y),
             PyArray1::from_vec(py, r.u),
+            PyArray1::from_vec(py, s.y),
+            PyArray1::from_vec(py, s.u),
         ],
     )
 }

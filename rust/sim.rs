@@ -1,15 +1,23 @@
 //! Closed-loop step responses of the PI loop with the exact dead time.
 //!
 //! Loop: e = r - y, u = kp·e + ki·∫e, y = G (u + d) with G = R(s)·e^{-τs}
-//! (the load d enters at the plant input, ahead of the delay).
+//! (the load d enters at the plant input, ahead of the delay). ki = 0 is the
+//! P loop: the integral is carried but never reaches u.
 //!
+//! Each call returns the response on its grid t_k = k·h and at requested
+//! times between grid points, to the same accuracy:
 //! * Without delay the loop is rational: its state equation is discretised
 //!   exactly for constant inputs (matrix exponential of the augmented
-//!   matrix), so samples are exact up to rounding.
+//!   matrix), so samples are exact up to rounding; a requested time is
+//!   reached by the exact map over its offset from the grid point before it.
 //! * With a delay the plant's input is the controller's past output: RK4 on
-//!   a grid whose step divides the delay, so the delayed signal is needed
-//!   only at grid points and half steps, where cubic Hermite interpolation
-//!   of the stored u and u' keeps fourth order. No rational model of the
+//!   a grid whose step divides the delay. Every multiple of the delay, where
+//!   the history's derivatives jump, is then a grid point, and the delayed
+//!   signal is needed only inside the intervals between them, where cubic
+//!   Hermite interpolation of the stored u and u' keeps fourth order; u' is
+//!   taken from the side of the interval (it jumps at t = τ when the plant
+//!   has relative degree 1). A requested time is reached by one RK4 step of
+//!   its offset from the grid point before it. No rational model of the
 //!   delay is involved.
 use crate::error::{Error, Result};
 use crate::plant::Plant;
@@ -28,6 +36,14 @@ pub struct Response {
     pub t: Vec<f64>,
     pub y: Vec<f64>,
     pub u: Vec<f64>,
+}
+
+impl Response {
+    fn push(&mut self, t: f64, y: f64, u: f64) {
+        self.t.push(t);
+        self.y.push(y);
+        self.u.push(u);
+    }
 }
 
 /// Controllable canonical realisation of num/den: (A, B, C, D).
@@ -52,8 +68,9 @@ fn realise(plant: &Plant) -> (DMatrix<f64>, DVector<f64>, DVector<f64>, f64) {
     (a, b, c, d)
 }
 
-/// Step response on the grid t_k = k·h, k = 0..=steps. With a delay, h
-/// must divide it.
+/// Step response on the grid t_k = k·h, k = 0..=steps (with a delay, h must
+/// divide it), and at the increasing times `at` within that grid's span.
+/// Returns (on the grid, at `at`).
 pub fn step_response(
     plant: &Plant,
     kp: f64,
@@ -61,7 +78,8 @@ pub fn step_response(
     input: Input,
     h: f64,
     steps: usize,
-) -> Result<Response> {
+    at: &[f64],
+) -> Result<(Response, Response)> {
     if !(h.is_finite() && h > 0.0) {
         return Err(Error::argument(
             "t",
@@ -77,6 +95,14 @@ pub fn step_response(
     if !(kp.is_finite() && ki.is_finite()) {
         return Err(Error::argument("kp, ki", "must be finite"));
     }
+    // The caller rounds the number of steps with a slack of 1e-9 of a step.
+    let end = steps as f64 * h + 1e-9 * h;
+    if at.iter().any(|t| !(*t >= 0.0 && *t <= end)) || at.windows(2).any(|w| w[1] < w[0]) {
+        return Err(Error::argument(
+            "t",
+            format!("times must increase within [0, {}]", steps as f64 * h),
+        ));
+    }
     if plant.has_delay() {
         let lag = plant.delay() / h;
         if (lag - lag.round()).abs() > 1e-9 * lag.max(1.0) || lag.round() < 1.0 {
@@ -85,17 +111,10 @@ pub fn step_response(
                 format!("the step {h} must divide the delay {}", plant.delay()),
             ));
         }
-        Ok(delayed(
-            plant,
-            kp,
-            ki,
-            input,
-            h,
-            steps,
-            lag.round() as usize,
-        ))
+        let lp = DelayLoop::new(plant, kp, ki, input, h, lag.round() as usize);
+        Ok(lp.run(steps, at))
     } else {
-        Ok(rational(plant, kp, ki, input, h, steps))
+        Ok(rational(plant, kp, ki, input, h, steps, at))
     }
 }
 
@@ -107,18 +126,27 @@ fn levels(input: Input) -> (f64, f64) {
     }
 }
 
-fn rational(plant: &Plant, kp: f64, ki: f64, input: Input, h: f64, steps: usize) -> Response {
+fn rational(
+    plant: &Plant,
+    kp: f64,
+    ki: f64,
+    input: Input,
+    h: f64,
+    steps: usize,
+    at: &[f64],
+) -> (Response, Response) {
     let (a, b, c, d) = realise(plant);
     let n = a.nrows();
     let (r, dist) = levels(input);
     // y = c·x + d·(u + dist), u = kp (r - y) + ki z  =>  solve for y.
     let g = 1.0 / (1.0 + d * kp);
-    // Output and control as affine maps of the state X = [x; z] and the inputs.
-    let y_of = |x: &DVector<f64>| {
+    // Output and control as affine maps of the state X = [x; z; 1].
+    let record = |out: &mut Response, t: f64, x: &DVector<f64>| {
         let (xp, z) = (x.rows(0, n), x[n]);
-        g * (c.dot(&xp) + d * (kp * r + ki * z + dist))
+        let y = g * (c.dot(&xp) + d * (kp * r + ki * z + dist));
+        out.push(t, y, kp * (r - y) + ki * z);
     };
-    // X' = M X + q, with u + dist at the plant input.
+    // X' = M X, with u + dist at the plant input.
     let mut m = DMatrix::zeros(n + 2, n + 2);
     // Rows of the state equation, using y = g (c x + d ki z + d (kp r + dist)).
     for i in 0..n {
@@ -135,86 +163,159 @@ fn rational(plant: &Plant, kp: f64, ki: f64, input: Input, h: f64, steps: usize)
     m[(n, n + 1)] = r - g * d * (kp * r + dist);
     // The last state is the constant 1 that carries the inputs: one matrix
     // exponential gives the exact step-invariant map.
-    let phi = (m * h).exp();
+    let phi = (&m * h).exp();
     let mut x = DVector::zeros(n + 2);
     x[n + 1] = 1.0;
-    let mut out = Response::default();
+    let (mut grid, mut samples) = (Response::default(), Response::default());
+    let mut next = at.iter().copied().peekable();
     for k in 0..=steps {
-        let xs = x.rows(0, n + 1).into_owned();
-        let y = y_of(&xs);
-        out.t.push(k as f64 * h);
-        out.y.push(y);
-        out.u.push(kp * (r - y) + ki * x[n]);
-        x = &phi * &x;
+        let tk = k as f64 * h;
+        record(&mut grid, tk, &x);
+        // Requested times up to the next grid point, exactly from this one.
+        while let Some(t) = next.next_if(|&t| k == steps || t < (k + 1) as f64 * h) {
+            record(&mut samples, t, &((&m * (t - tk)).exp() * &x));
+        }
+        if k < steps {
+            x = &phi * &x;
+        }
     }
-    out
+    (grid, samples)
 }
 
-fn delayed(
-    plant: &Plant,
+/// Cubic Hermite interpolant at θ ∈ [0, 1] of an interval with end values
+/// v0, v1 and end slopes s0, s1 (per unit θ).
+fn hermite(v0: f64, s0: f64, v1: f64, s1: f64, theta: f64) -> f64 {
+    let e = 1.0 - theta;
+    v0 * (1.0 + 2.0 * theta) * e * e + s0 * theta * e * e + v1 * theta * theta * (3.0 - 2.0 * theta)
+        - s1 * theta * theta * e
+}
+
+/// The plant's undelayed input v = u + d at the grid points: value and right
+/// derivative, and the left derivative at t = τ, the only point where v'
+/// jumps (with w, through y' = c·(A x + B w)).
+struct History {
+    v: Vec<f64>,
+    dv: Vec<f64>,
+    dv_kink: f64,
+}
+
+/// The delay loop: x' = A x + B w, w(t) = v(t - τ), y = c·x, z' = r - y.
+struct DelayLoop {
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    c: DVector<f64>,
     kp: f64,
     ki: f64,
-    input: Input,
+    r: f64,
+    dist: f64,
     h: f64,
-    steps: usize,
     lag: usize,
-) -> Response {
-    // Strictly proper here (a biproper plant with a delay is refused): y = c·x.
-    let (a, b, c, _) = realise(plant);
-    let n = a.nrows();
-    let (r, dist) = levels(input);
-    // History of the plant's undelayed input v = u + d and its derivative, per grid point.
-    let mut v = Vec::with_capacity(steps + 1);
-    let mut dv = Vec::with_capacity(steps + 1);
-    let past = |v: &[f64], dv: &[f64], j: isize, half: bool| -> f64 {
-        if j < 0 || j as usize >= v.len() {
-            return 0.0;
+}
+
+impl DelayLoop {
+    fn new(plant: &Plant, kp: f64, ki: f64, input: Input, h: f64, lag: usize) -> Self {
+        // Strictly proper here (a biproper plant with a delay is refused): y = c·x.
+        let (a, b, c, _) = realise(plant);
+        let (r, dist) = levels(input);
+        DelayLoop {
+            a,
+            b,
+            c,
+            kp,
+            ki,
+            r,
+            dist,
+            h,
+            lag,
         }
-        let j = j as usize;
-        if !half {
-            return v[j];
-        }
-        // Cubic Hermite at the midpoint of [j, j+1].
-        let (v0, v1) = (v[j], v.get(j + 1).copied().unwrap_or(v[j]));
-        let (d0, d1) = (dv[j], dv.get(j + 1).copied().unwrap_or(dv[j]));
-        0.5 * (v0 + v1) + h * (d0 - d1) / 8.0
-    };
-    let f = |x: &DVector<f64>, w: f64| -> (DVector<f64>, f64) { (&a * x + &b * w, r - c.dot(x)) };
-    let mut x = DVector::zeros(n);
-    let mut z = 0.0;
-    let mut out = Response::default();
-    for k in 0..=steps {
-        let y = c.dot(&x);
-        let u = kp * (r - y) + ki * z;
-        let j = k as isize - lag as isize;
-        let w0 = past(&v, &dv, j, false);
-        // u' = -kp y' + ki (r - y); y' = c·(A x + B w).
-        let yd = c.dot(&(&a * &x + &b * w0));
-        v.push(u + dist);
-        dv.push(-kp * yd + ki * (r - y));
-        out.t.push(k as f64 * h);
-        out.y.push(y);
-        out.u.push(u);
-        if k == steps {
-            break;
-        }
-        // v jumps only at s = 0 (the steps): an interval ending there sees its
-        // left limit, 0.
-        let w1 = if j + 1 == 0 {
-            0.0
-        } else {
-            past(&v, &dv, j + 1, false)
-        };
-        let wm = past(&v, &dv, j, true);
-        // z enters only the controller's output, which the plant sees delayed.
-        let (k1, l1) = f(&x, w0);
-        let (k2, l2) = f(&(&x + &k1 * (h / 2.0)), wm);
-        let (k3, l3) = f(&(&x + &k2 * (h / 2.0)), wm);
-        let (k4, l4) = f(&(&x + &k3 * h), w1);
-        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-        z += (l1 + 2.0 * l2 + 2.0 * l3 + l4) * h / 6.0;
     }
-    out
+
+    /// w(t_k + θh) for θ ∈ [0, 1]: the right limit at θ = 0, the left at θ = 1.
+    fn delayed(&self, hist: &History, k: usize, theta: f64) -> f64 {
+        // Before the step all was at rest, up to and including the left limit at 0.
+        let Some(j) = k.checked_sub(self.lag) else {
+            return 0.0;
+        };
+        if theta == 0.0 {
+            return hist.v[j];
+        }
+        let d1 = if j + 1 == self.lag {
+            hist.dv_kink
+        } else {
+            hist.dv[j + 1]
+        };
+        hermite(
+            hist.v[j],
+            self.h * hist.dv[j],
+            hist.v[j + 1],
+            self.h * d1,
+            theta,
+        )
+    }
+
+    /// One RK4 step of length `dt` <= h from the grid point k.
+    fn advance(
+        &self,
+        hist: &History,
+        k: usize,
+        x: &DVector<f64>,
+        z: f64,
+        dt: f64,
+    ) -> (DVector<f64>, f64) {
+        let theta = dt / self.h;
+        let f = |x: &DVector<f64>, w: f64| (&self.a * x + &self.b * w, self.r - self.c.dot(x));
+        let (w0, wm, w1) = (
+            self.delayed(hist, k, 0.0),
+            self.delayed(hist, k, theta / 2.0),
+            self.delayed(hist, k, theta),
+        );
+        // z enters only the controller's output, which the plant sees delayed.
+        let (k1, l1) = f(x, w0);
+        let (k2, l2) = f(&(x + &k1 * (dt / 2.0)), wm);
+        let (k3, l3) = f(&(x + &k2 * (dt / 2.0)), wm);
+        let (k4, l4) = f(&(x + &k3 * dt), w1);
+        (
+            x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0),
+            z + (l1 + 2.0 * l2 + 2.0 * l3 + l4) * dt / 6.0,
+        )
+    }
+
+    fn run(&self, steps: usize, at: &[f64]) -> (Response, Response) {
+        let (kp, ki, r, h) = (self.kp, self.ki, self.r, self.h);
+        let mut hist = History {
+            v: Vec::with_capacity(steps + 1),
+            dv: Vec::with_capacity(steps + 1),
+            dv_kink: 0.0,
+        };
+        let mut x = DVector::zeros(self.a.nrows());
+        let mut z = 0.0;
+        let (mut grid, mut samples) = (Response::default(), Response::default());
+        let mut next = at.iter().copied().peekable();
+        for k in 0..=steps {
+            let tk = k as f64 * h;
+            let y = self.c.dot(&x);
+            let u = kp * (r - y) + ki * z;
+            // u' = -kp y' + ki (r - y), y' = c·(A x + B w).
+            let slope = |w: f64| -kp * self.c.dot(&(&self.a * &x + &self.b * w)) + ki * (r - y);
+            hist.v.push(u + self.dist);
+            hist.dv.push(slope(self.delayed(&hist, k, 0.0)));
+            if k == self.lag {
+                // Just before τ the plant still sees the rest before the step.
+                hist.dv_kink = slope(0.0);
+            }
+            grid.push(tk, y, u);
+            // Requested times up to the next grid point, by a partial step from this one.
+            while let Some(t) = next.next_if(|&t| k == steps || t < (k + 1) as f64 * h) {
+                let (xs, zs) = self.advance(&hist, k, &x, z, t - tk);
+                let ys = self.c.dot(&xs);
+                samples.push(t, ys, kp * (r - ys) + ki * zs);
+            }
+            if k < steps {
+                (x, z) = self.advance(&hist, k, &x, z, h);
+            }
+        }
+        (grid, samples)
+    }
 }
 
 #[cfg(test)]
@@ -223,10 +324,12 @@ mod tests {
 
     #[test]
     fn first_order_loop_has_the_closed_form_response() {
-        // G = 1/(s+1), P control kp = 1 (ki = 0): y = 0.5 (1 - e^{-2t}).
+        // G = 1/(s+1), P control kp = 1 (ki = 0): y = 0.5 (1 - e^{-2t}), also between grid points.
         let p = Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap();
-        let r = step_response(&p, 1.0, 0.0, Input::Reference, 0.01, 300).unwrap();
-        for (t, y) in r.t.iter().zip(&r.y) {
+        let at = [0.0, 0.0037, 0.5, 1.23456, 2.999];
+        let (r, s) = step_response(&p, 1.0, 0.0, Input::Reference, 0.01, 300, &at).unwrap();
+        assert_eq!(s.t, at);
+        for (t, y) in r.t.iter().zip(&r.y).chain(s.t.iter().zip(&s.y)) {
             assert!((y - 0.5 * (1.0 - (-2.0 * t).exp())).abs() < 1e-12);
         }
     }
@@ -235,8 +338,9 @@ mod tests {
     fn delay_only_postpones_an_open_loop_like_response() {
         // ki = kp = 0: the load step reaches y after the delay as the plant's own step.
         let p = Plant::new(&[1.0], &[1.0, 1.0], 0.5).unwrap();
-        let r = step_response(&p, 0.0, 0.0, Input::Load, 0.01, 300).unwrap();
-        for (t, y) in r.t.iter().zip(&r.y) {
+        let at = [0.2, 0.5, 0.5001, 0.777, 2.9999];
+        let (r, s) = step_response(&p, 0.0, 0.0, Input::Load, 0.01, 300, &at).unwrap();
+        for (t, y) in r.t.iter().zip(&r.y).chain(s.t.iter().zip(&s.y)) {
             let want = if *t < 0.5 {
                 0.0
             } else {
@@ -246,9 +350,95 @@ mod tests {
         }
     }
 
+    /// G = e^{-τs}/(s+1) under P control kp, reference step, by the method of
+    /// steps on [0, 3τ). y' jumps at τ (relative degree 1), so the history's
+    /// derivative jumps at τ and the delayed input's at 2τ.
+    fn fopdt_p_loop(kp: f64, tau: f64, t: f64) -> f64 {
+        let y2 = kp * (1.0 - (-tau).exp());
+        if t < tau {
+            0.0
+        } else if t < 2.0 * tau {
+            kp * (1.0 - (-(t - tau)).exp())
+        } else {
+            let s = t - 2.0 * tau;
+            kp - kp * kp + (y2 - kp + kp * kp + kp * kp * s) * (-s).exp()
+        }
+    }
+
+    /// Largest error against the method of steps on [0, 3τ), on the grid and
+    /// at the times `at`.
+    fn fopdt_error(kp: f64, tau: f64, h: f64, at: &[f64]) -> (f64, f64) {
+        let p = Plant::new(&[1.0], &[1.0, 1.0], tau).unwrap();
+        let steps = (3.0 * tau / h).round() as usize - 1;
+        let (r, s) = step_response(&p, kp, 0.0, Input::Reference, h, steps, at).unwrap();
+        let err = |out: &Response| {
+            out.t
+                .iter()
+                .zip(&out.y)
+                .map(|(t, y)| (y - fopdt_p_loop(kp, tau, *t)).abs())
+                .fold(0.0, f64::max)
+        };
+        (err(&r), err(&s))
+    }
+
     #[test]
-    fn step_must_divide_the_delay() {
+    fn fourth_order_across_the_kinks_of_the_history() {
+        let (kp, tau) = (0.8, 1.0);
+        let at: Vec<f64> = (0..97).map(|i| 0.0299 * i as f64).collect();
+        let coarse = fopdt_error(kp, tau, tau / 10.0, &at);
+        let fine = fopdt_error(kp, tau, tau / 20.0, &at);
+        // Second order (ratio 4) if the left derivative at τ were lost.
+        for (c, f) in [(coarse.0, fine.0), (coarse.1, fine.1)] {
+            assert!(c / f > 13.0 && c / f < 20.0, "{c:e} {f:e}");
+        }
+        assert!(coarse.0 < 1e-6 && coarse.1 < 1e-6, "{coarse:?}");
+    }
+
+    #[test]
+    fn pi_loops_converge_at_fourth_order() {
+        // The CSTR (relative degree 2) and a first-order lag (degree 1), against a solve 16 times finer.
+        let cases = [
+            (
+                Plant::new(&[1.308], &[13.515 * 6.241, 13.515 + 6.241, 1.0], 4.896).unwrap(),
+                0.6,
+                0.04,
+            ),
+            (Plant::new(&[1.0], &[2.0, 1.0], 1.0).unwrap(), 0.5, 0.3),
+        ];
+        for (p, kp, ki) in cases {
+            let span = 12.0 * p.delay();
+            let solve = |h: f64| {
+                let steps = (span / h).round() as usize;
+                step_response(&p, kp, ki, Input::Reference, h, steps, &[])
+                    .unwrap()
+                    .0
+                    .y
+            };
+            let base = p.delay() / 8.0;
+            let reference = solve(base / 16.0);
+            let errors: Vec<f64> = (0..3)
+                .map(|i| {
+                    let y = solve(base / f64::from(1 << i));
+                    let stride = 16 >> i;
+                    y.iter()
+                        .enumerate()
+                        .map(|(k, v)| (v - reference[k * stride]).abs())
+                        .fold(0.0, f64::max)
+                })
+                .collect();
+            for w in errors.windows(2) {
+                let ratio = w[0] / w[1];
+                assert!(ratio > 13.0 && ratio < 20.0, "{errors:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn requested_times_are_checked() {
         let p = Plant::new(&[1.0], &[1.0, 1.0], 0.5).unwrap();
-        assert!(step_response(&p, 1.0, 0.1, Input::Reference, 0.3, 10).is_err());
+        assert!(step_response(&p, 1.0, 0.1, Input::Reference, 0.3, 10, &[]).is_err());
+        for at in [&[0.5, 0.4][..], &[-0.1], &[1.01], &[f64::NAN]] {
+            assert!(step_response(&p, 1.0, 0.1, Input::Reference, 0.01, 100, at).is_err());
+        }
     }
 }

@@ -3,9 +3,10 @@ import numpy as np
 import pytest
 
 import hinfpi
+from hinfpi import _native
 from hinfpi.errors import ArgumentError
 
-from conftest import RATIONAL
+from conftest import DELAYED, RATIONAL
 
 
 def _loops(plant, kp, ki):
@@ -61,11 +62,12 @@ def test_exact_delay_converges_to_high_order_pade(input):
     assert errors[2] < 3e-5
 
 
-def _measure_settling(t, y, band=0.02):
+def _measure_settling(t, y, band=0.02, final=1.0):
     """Independent: last sample outside the band, then linear interpolation."""
-    out = np.nonzero(np.abs(y - 1) > band)[0]
+    limit = band * abs(final)
+    out = np.nonzero(np.abs(y - final) > limit)[0]
     k = out[-1]
-    a, b = abs(y[k] - 1) - band, abs(y[k + 1] - 1) - band
+    a, b = abs(y[k] - final) - limit, abs(y[k + 1] - final) - limit
     return t[k] + a / (a - b) * (t[k + 1] - t[k])
 
 
@@ -109,3 +111,97 @@ def test_response_errors():
         hinfpi.step_response(plant, 1, 0.1, band=2)
     with pytest.raises(ArgumentError, match="kp"):
         hinfpi.step_response(plant, np.nan, 0.1)
+
+
+def _controller(kp, ki):
+    """ki = 0 is the P controller kp, without the cancelled integrator."""
+    return control.tf([kp, ki], [1, 0]) if ki else control.tf([kp], [1])
+
+
+def _at(sys, times):
+    """python-control's step response at each time by itself (its grids must be even)."""
+    return np.array([control.step_response(sys, [0.0, t]).outputs[-1] for t in times[1:]])
+
+
+@pytest.mark.parametrize(
+    "name,kp,ki",
+    [("lag3", 1.0, 0.3), ("rhp_zero", 1.0, 1.0), ("lag3", 2.0, 0.0), ("biproper2", 0.5, 0.4)],
+)
+def test_requested_times_are_exact_on_delay_free_loops(name, kp, ki):
+    # Uneven times, off the internal grid (linear interpolation from it is off by ~1e-6).
+    plant = RATIONAL[name]
+    rng = np.random.default_rng(3)
+    t = np.concatenate([[0.0], np.sort(rng.uniform(0, 40, 25)), [40.0]])
+    c, g = _controller(kp, ki), plant.to_control()
+    for input, loop in (
+        ("reference", control.feedback(c * g, 1)),
+        ("load", control.feedback(g, c)),
+    ):
+        r = hinfpi.step_response(plant, kp, ki, t, input=input)
+        np.testing.assert_array_equal(r.t, t)
+        np.testing.assert_allclose(r.y[1:], _at(loop, t), rtol=0, atol=1e-10)
+    u_loop = control.feedback(c, g)
+    np.testing.assert_allclose(
+        hinfpi.step_response(plant, kp, ki, t).u[1:], _at(u_loop, t), atol=1e-10
+    )
+
+
+@pytest.mark.parametrize(
+    "name,kp,ki", [("cstr", 0.6, 0.04), ("fopdt", 0.8, 0.5), ("cstr", 0.6, 0.0)]
+)
+def test_requested_times_on_a_delay_loop_match_a_finer_solve(name, kp, ki):
+    # The same loop on a grid 8 times finer, read at its own grid points: times that lie
+    # between the coarse grid's points (and across the kinks at multiples of the delay).
+    plant = DELAYED[name]
+    horizon = 12 * plant.delay
+    coarse = plant.delay / 60
+    fine = coarse / 8
+    rng = np.random.default_rng(5)
+    k = np.unique(np.concatenate([[0], rng.integers(1, round(horizon / fine), 60)]))
+    k = k[k % 8 != 0]
+    t = np.concatenate([[0.0], k * fine])
+    for load in (False, True):
+        _, _, _, y, u = _native.step_response(
+            plant.num, plant.den, plant.delay, kp, ki, load, coarse, round(horizon / coarse), t
+        )
+        _, y_ref, u_ref, _, _ = _native.step_response(
+            plant.num, plant.den, plant.delay, kp, ki, load, fine, round(horizon / fine), t[:0]
+        )
+        np.testing.assert_allclose(y[1:], y_ref[k], rtol=0, atol=3e-10)
+        np.testing.assert_allclose(u[1:], u_ref[k], rtol=0, atol=3e-10)
+
+
+def test_p_controller_steps_match_python_control():
+    # ki = 0: no integrator, so y settles to kp G(0)/(1 + kp G(0)) and a load leaves an offset.
+    plant, kp = RATIONAL["lag3"], 2.0
+    g = plant.to_control()
+    r = hinfpi.step_response(plant, kp, 0.0)
+    t = np.linspace(0, r.t[-1], 100001)
+    y = control.step_response(control.feedback(kp * g, 1), t).outputs
+    final = control.dcgain(control.feedback(kp * g, 1))
+    assert final == pytest.approx(2 / 3)
+    assert r.y[-1] == pytest.approx(final, abs=1e-3)
+    assert r.settling_time == pytest.approx(_measure_settling(t, y, final=final), abs=1e-3)
+    assert r.overshoot == pytest.approx((y.max() / final - 1) * 100, abs=1e-4)
+    rise = [t[np.argmax(y >= level * final)] for level in (0.1, 0.9)]
+    assert r.rise_time == pytest.approx(rise[1] - rise[0], abs=1e-3)
+    d = hinfpi.step_response(plant, kp, 0.0, input="load")
+    yd = control.step_response(control.feedback(g, kp), t).outputs
+    offset = control.dcgain(control.feedback(g, kp))
+    assert d.peak == pytest.approx(np.abs(yd).max(), rel=1e-6)
+    assert d.iae == np.inf
+    assert d.recovery_time == pytest.approx(
+        _measure_settling(t, yd, band=0.02 * d.peak / offset, final=offset), abs=1e-3
+    )
+
+
+def test_p_controller_with_delay_settles_to_its_offset():
+    plant, kp = hinfpi.examples.cstr(), 0.6
+    r = hinfpi.step_response(plant, kp, 0.0)
+    final = kp * 1.308 / (1 + kp * 1.308)
+    assert np.isfinite(r.settling_time) and abs(r.y[-1] - final) < 1e-3 * final
+    t = np.linspace(0, r.t[-1], 200001)
+    loop = control.feedback(kp * _pade_plant(plant, 24), 1)
+    y = control.step_response(loop, t).outputs
+    assert r.settling_time == pytest.approx(_measure_settling(t, y, final=final), abs=0.02)
+    assert r.overshoot == pytest.approx((y.max() / final - 1) * 100, abs=1e-3)

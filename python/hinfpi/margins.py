@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
@@ -20,17 +20,22 @@ __all__ = ["Margins", "margins", "loop_response"]
 
 @dataclass(frozen=True)
 class Margins:
-    """Margins of ``L = (kp + ki/s) G``.
+    """Margins of ``L = (kp + ki/s) G``; ``ki = 0`` is the P loop ``kp G``.
 
     Attributes
     ----------
     gain_margin : float
         ``1/|L|`` at the phase crossover nearest to instability (the
         smallest ``|log|``); ``inf`` when the phase never crosses -180°.
+        ω = 0 is a phase crossover when ``L(0)`` is finite and negative
+        (no integrator in the loop).
     phase_crossover : float
         Its frequency (NaN without one).
     phase_margin : float
-        Degrees, the smallest over the gain crossovers ``|L| = 1``.
+        Degrees: ``180° + arg L(jω)`` at each gain crossover ``|L| = 1``,
+        the smallest. The phase is unwrapped continuously from ω → 0,
+        where it is -90° per integrator in excess (``L ≈ c·(jω)^-m``), 180°
+        less when ``c < 0``; with a delay it falls without bound.
     gain_crossover : float
         Frequency of that crossover (NaN without one).
     delay_margin : float
@@ -84,6 +89,47 @@ def _roots_of(f: Any, w: np.ndarray, values: np.ndarray) -> list[float]:
     return [brentq(f, w[k], w[k + 1], xtol=1e-14, rtol=1e-13) for k in idx]
 
 
+class _Factors(NamedTuple):
+    """``L(s) = c·s^-m·Π(1 - s/z)/Π(1 - s/p)·e^{-τs}``: the factors at the origin taken out."""
+
+    m: int
+    c: float
+    zeros: np.ndarray
+    poles: np.ndarray
+
+
+def _factors(plant: Plant, kp: float, ki: float) -> _Factors | None:
+    """The loop's factors; None for ``L = 0``."""
+    num = np.trim_zeros(np.polymul([kp, ki], plant.num), "f")
+    if len(num) == 0:
+        return None
+    den = np.polymul([1.0, 0.0], plant.den)
+    lo_num, lo_den = np.trim_zeros(num, "b"), np.trim_zeros(den, "b")
+    # Integrators in excess: the origin's poles less its zeros (ki = 0 cancels one).
+    m = (len(den) - len(lo_den)) - (len(num) - len(lo_num))
+    return _Factors(m, lo_num[-1] / lo_den[-1], np.roots(lo_num), np.roots(lo_den))
+
+
+def _phase(f: _Factors, delay: float, w: float) -> float:
+    """arg L(jω) in radians, continuous in ω > 0 from its value as ω → 0:
+    -m·90°, 180° less for ``c < 0``.
+
+    Each factor ``1 - jω/r`` moves along a ray from 1 as ω runs over
+    (0, ∞), so it turns by less than π and its principal argument is
+    continuous.
+    """
+
+    def turn(roots: np.ndarray) -> float:
+        # A root on the imaginary axis counts as just left of it, so the
+        # phase steps by +π (zero) or -π (pole) as ω passes it.
+        on_axis = np.abs(roots.real) <= 1e-10 * np.abs(roots)
+        roots = np.where(on_axis, -1e-10 * np.abs(roots) + 1j * roots.imag, roots)
+        return float(np.angle(1 - 1j * w / roots).sum())
+
+    start = -f.m * math.pi / 2 - (math.pi if f.c < 0 else 0.0)
+    return start + turn(f.zeros) - turn(f.poles) - w * delay
+
+
 def margins(plant: Plant, kp: float, ki: float) -> Margins:
     """Gain, phase and delay margins, Ms and Mt of the PI loop.
 
@@ -96,6 +142,7 @@ def margins(plant: Plant, kp: float, ki: float) -> Margins:
     w = np.geomspace(base[0], base[-1], 8 * len(base))
     w = np.unique(np.concatenate([w, base]))
     loop = loop_response(plant, kp, ki, w)
+    factors = _factors(plant, kp, ki)
 
     def mag1(x: float) -> float:
         return float(abs(loop_response(plant, kp, ki, x))) - 1.0
@@ -104,17 +151,23 @@ def margins(plant: Plant, kp: float, ki: float) -> Margins:
         return float(loop_response(plant, kp, ki, x).imag)
 
     gm, w_pc = math.inf, math.nan
-    for x in _roots_of(imag, w, loop.imag):
-        lx = complex(loop_response(plant, kp, ki, x))
+    crossings = [
+        (x, complex(loop_response(plant, kp, ki, x))) for x in _roots_of(imag, w, loop.imag)
+    ]
+    if factors is not None and factors.m == 0:
+        crossings.insert(0, (0.0, complex(factors.c)))  # L(0) = c is real
+    for x, lx in crossings:
         if lx.real < 0:
             g = 1.0 / abs(lx)
             if abs(math.log(g)) < abs(math.log(gm)):
                 gm, w_pc = g, x
     pm, w_gc, dm = math.inf, math.nan, math.inf
-    for x in _roots_of(mag1, w, np.abs(loop) - 1.0):
+    for x in _roots_of(mag1, w, np.abs(loop) - 1.0) if factors is not None else []:
         lx = complex(loop_response(plant, kp, ki, x))
-        margin = math.degrees(math.atan2(lx.imag, lx.real)) + 180.0  # in (0, 360]
-        margin = margin - 360.0 if margin > 180.0 else margin  # (-180, 180]
+        # The exact argument, on the branch of the continuous phase.
+        arg = math.atan2(lx.imag, lx.real)
+        arg += 2 * math.pi * round((_phase(factors, plant.delay, x) - arg) / (2 * math.pi))
+        margin = 180.0 + math.degrees(arg)
         if margin < pm:
             pm, w_gc = margin, x
         dm = min(dm, (math.radians(margin) % (2 * math.pi)) / x)

@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _native
 from ._arrays import finite_array, real_number
+from .delays import Pade
 from .errors import ArgumentError
 from .plant import Plant
 from .region import _check_plant
@@ -36,18 +37,23 @@ class StepResponse:
     band : float
         Relative band of the settling and recovery times (0.02: 2 %).
     settling_time : float
-        Reference: the last time ``|y - 1| > band``; ``inf`` if y has not
-        settled by the end of the horizon.
+        Reference: the last time ``|y - y_final| > band·|y_final|``; ``inf``
+        if y has not settled by the end of the horizon, or the loop has no
+        nonzero final value to settle to.
     overshoot : float
-        Reference: ``max(y) - 1`` as a percentage of the step, ``>= 0``.
+        Reference: ``max(y) - y_final`` as a percentage of ``y_final``, ``>= 0``.
     rise_time : float
-        Reference: from 10 % to 90 % of the step.
+        Reference: from 10 % to 90 % of ``y_final``.
     iae : float
-        Load: integral of ``|y|``.
+        Load: integral of ``|y|``; ``inf`` when y settles to an offset
+        (P control, ``ki = 0``).
     peak : float
         Load: largest ``|y|``.
     recovery_time : float
-        Load: the last time ``|y| > band · peak``.
+        Load: the last time ``|y - y_final| > band · peak``.
+
+    ``y_final`` is the final value of a stable loop (:func:`final_value`):
+    1 and 0 under integral action, an offset under P control.
 
     Metrics that do not apply to the input are NaN.
     """
@@ -117,21 +123,55 @@ def _last_exit(t: NDArray, dev: NDArray, limit: float) -> float:
     return float(t[k] + (a - limit) * (t[k + 1] - t[k]) / (a - b))
 
 
+def final_value(
+    plant: Plant, kp: float, ki: float, input: Literal["reference", "load"] = "reference"
+) -> float:
+    """``lim y(t)`` of the stable loop, by the final value theorem.
+
+    ``y/r = C G/(1 + C G)`` and ``y/d = G/(1 + C G)`` at s = 0: 1 and 0 under
+    integral action, ``kp G(0)/(1 + kp G(0))`` and ``G(0)/(1 + kp G(0))``
+    under P control (``ki = 0``). NaN when the closed loop has a root at
+    s = 0 (no final value).
+    """
+    # C = cn/cd; with ki = 0 the controller has no integrator to cancel.
+    cn0, cd0 = (ki, 0.0) if ki != 0 else (kp, 1.0)
+    n0, d0 = plant.num[-1], plant.den[-1]
+    char0 = cd0 * d0 + cn0 * n0
+    if char0 == 0:
+        return math.nan
+    return float((cn0 if input == "reference" else cd0) * n0 / char0)
+
+
+def _decay(plant: Plant, kp: float, ki: float) -> float:
+    """The closed loop's abscissa. For ki = 0, that of the P loop
+    ``den + kp·num·e^{-τs}``, without the root at s = 0 of the PI
+    characteristic function; with a delay, from a Padé model, as a horizon
+    needs only its size."""
+    if ki != 0:
+        return float(abscissa(plant, kp, ki))
+    model = plant.approximate(Pade(10)) if plant.has_delay else plant
+    return float(np.roots(np.polyadd(model.den, kp * model.num)).real.max())
+
+
 def default_horizon(plant: Plant, kp: float, ki: float, band: float = 0.02) -> float:
     """Long enough for the slowest closed-loop mode to fall to band/50:
     ``delay + ln(50/band)/|abscissa|``; for an unstable loop, 20 times the
     plant's slowest time scale."""
-    alpha = float(abscissa(plant, kp, ki))
+    alpha = _decay(plant, kp, ki)
     if alpha < 0:
         return plant.delay + math.log(50.0 / band) / -alpha
     scales = [abs(r) for r in np.roots(plant.den) if abs(r) > 0] + [1.0]
     return plant.delay + 20.0 / min(scales)
 
 
-def _grid(plant: Plant, horizon: float, min_step: float) -> tuple[float, int]:
+# The core's limit on simulation steps.
+MAX_STEPS = 50_000_000
+
+
+def _grid(plant: Plant, horizon: float) -> tuple[float, int]:
     """An internal step that divides the delay and resolves the plant's poles."""
     fast = max([abs(r) for r in np.roots(plant.den)] + [1e-300])
-    h = min(horizon / SAMPLES, min_step, 0.2 / fast)
+    h = min(horizon / SAMPLES, 0.2 / fast)
     if plant.has_delay:
         h = plant.delay / math.ceil(plant.delay / h)
     return h, math.ceil(horizon / h - 1e-9)
@@ -153,8 +193,9 @@ def step_response(
     plant : Plant
     kp, ki : float
     t : array_like, optional
-        Increasing times from 0 at which to return y and u. Default: a
-        horizon from the loop's dynamics (:func:`default_horizon`).
+        Increasing times from 0 at which to return y and u. Default: the
+        internal grid over a horizon from the loop's dynamics
+        (:func:`default_horizon`).
     input : {"reference", "load"}
         Step of the reference, or of a load at the plant input (``y/d = G S``).
     band : float
@@ -162,10 +203,11 @@ def step_response(
 
     Notes
     -----
-    The delay is simulated exactly, on an internal grid whose step divides
-    it (RK4 with Hermite interpolation of the delayed input; the delay-free
-    loop is discretised exactly). The metrics are measured on that grid,
-    then y and u are interpolated onto ``t``.
+    ``ki = 0`` is a P controller. The delay is simulated exactly, on an
+    internal grid whose step divides it (RK4 with Hermite interpolation of
+    the delayed input, fourth order; the delay-free loop is discretised
+    exactly). The metrics are measured on that grid; y and u at ``t`` are
+    the solution at those times, to the same accuracy, not interpolated.
     """
     plant = _check_plant(plant)
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")
@@ -175,32 +217,52 @@ def step_response(
     if input not in ("reference", "load"):
         raise ArgumentError(f"input: must be 'reference' or 'load', got {input!r}")
     if t is None:
-        times = None
+        times = np.empty(0)
         horizon = default_horizon(plant, kp, ki, band)
-        min_step = math.inf
     else:
         times = finite_array(t, "t")
         if times.ndim != 1 or len(times) < 2 or times[0] < 0 or np.any(np.diff(times) <= 0):
             raise ArgumentError("t: must be a 1-D increasing grid of times >= 0")
         horizon = float(times[-1])
-        min_step = float(np.min(np.diff(times)))
-    h, steps = _grid(plant, horizon, min_step)
-    tt, y, u = _native.step_response(
-        plant.num, plant.den, plant.delay, kp, ki, input == "load", h, steps
+    h, steps = _grid(plant, horizon)
+    if steps > MAX_STEPS:
+        # Explicit RK4 must resolve the fastest pole over the whole horizon.
+        what = "the default horizon" if t is None else "t"
+        raise ArgumentError(
+            f"{'plant' if t is None else 't'}: {what} of {horizon:.4g} with a step of {h:.3g} "
+            f"(the fastest pole) needs {steps:.3g} steps, more than {MAX_STEPS:.0e}; pass a "
+            "shorter t, or drop poles far faster than the loop from the model"
+        )
+    tt, y, u, y_at, u_at = _native.step_response(
+        plant.num,
+        plant.den,
+        plant.delay,
+        kp,
+        ki,
+        input == "load",
+        h,
+        steps,
+        np.ascontiguousarray(times),
     )
+    final = final_value(plant, kp, ki, input)
     if input == "reference":
-        ts = _last_exit(tt, y - 1.0, band)
-        over = max(0.0, float(y.max()) - 1.0) * 100.0
-        rise = _crossing(tt, y, 0.9) - _crossing(tt, y, 0.1)
+        if final != 0 and math.isfinite(final):
+            rel = y / final
+            ts = _last_exit(tt, rel - 1.0, band)
+            over = max(0.0, float(rel.max()) - 1.0) * 100.0
+            rise = _crossing(tt, rel, 0.9) - _crossing(tt, rel, 0.1)
+        else:
+            ts, over, rise = math.inf, math.nan, math.nan
         load = (math.nan, math.nan, math.nan)
         ref = (ts, over, rise)
     else:
         peak = float(np.max(np.abs(y)))
-        iae = float(np.trapezoid(np.abs(y), tt))
-        load = (iae, peak, _last_exit(tt, y, band * peak))
+        iae = float(np.trapezoid(np.abs(y), tt)) if final == 0 else math.inf
+        recovery = _last_exit(tt, y - final, band * peak) if math.isfinite(final) else math.inf
+        load = (iae, peak, recovery)
         ref = (math.nan, math.nan, math.nan)
-    if times is not None:
-        y, u, tt = np.interp(times, tt, y), np.interp(times, tt, u), times
+    if t is not None:
+        tt, y, u = times, y_at, u_at
     for a in (tt, y, u):
         a.setflags(write=False)
     return StepResponse(input, kp, ki, tt, y, u, band, *ref, *load)
