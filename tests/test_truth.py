@@ -153,7 +153,7 @@ def test_fopdt_stabilising_range_holds_up_to_l_over_t_1000():
     for ratio in (1.0, 10.0, 100.0, 1000.0):
         k, L = 1.5, 2.0
         T = L / ratio
-        a1 = brentq(lambda a: np.tan(a) + T / L * a, np.pi / 2 + 1e-12, np.pi - 1e-12)
+        a1 = brentq(lambda a, r=T / L: np.tan(a) + r * a, np.pi / 2 + 1e-12, np.pi - 1e-12)
         kp_max = (T / L * a1 * np.sin(a1) - np.cos(a1)) / k
         reg = hinfpi.region(Plant.fopdt(k, T, L), 0.0)
         assert not reg.empty
