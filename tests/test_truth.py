@@ -250,3 +250,25 @@ def test_p_controller_is_not_the_pi_boundary():
 def test_stiff_default_horizon_names_the_plant():
     with pytest.raises(hinfpi.errors.ArgumentError, match="^plant: the default horizon"):
         hinfpi.step_response(Plant([1.0], [1e-6, 1.0], 1.0), 1.0, 0.5)
+
+
+@pytest.mark.parametrize("plant", [Plant.fopdt(1.0, 10.0, 2.0), hinfpi.examples.cstr()])
+def test_region_is_empty_exactly_beyond_max_decay(plant):
+    best = hinfpi.max_decay(plant)
+    assert best.attained
+    assert not hinfpi.region(plant, 0.97 * best.sigma).empty
+    assert hinfpi.contains(plant, best.kp, best.ki, sigma=0.999 * best.sigma)
+    for sigma in (1.001 * best.sigma, 30.0, 1e300):
+        assert hinfpi.region(plant, sigma).empty
+
+
+def test_large_delays_get_their_closed_form_region():
+    # L = 1e5 and 1e6 time units, L/T = 1 and 10: kp in (-1/k, kp_max).
+    from scipy.optimize import brentq
+
+    for T, L in ((1e5, 1e5), (1e5, 1e6)):
+        a1 = brentq(lambda a, r=T / L: np.tan(a) + r * a, np.pi / 2 + 1e-12, np.pi - 1e-12)
+        kp_max = T / L * a1 * np.sin(a1) - np.cos(a1)
+        kp0, kp1, _, _ = hinfpi.region(Plant.fopdt(1.0, T, L), 0.0).bounds
+        assert abs(kp0 + 1.0) < 5e-3 * (kp_max + 1.0)
+        assert abs(kp1 - kp_max) < 5e-3 * (kp_max + 1.0)

@@ -9,7 +9,7 @@ is assumed.
 
 from __future__ import annotations
 
-import json
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _native
 from ._arrays import gain_pair, interval, real_number
+from ._json import dumps
 from .errors import ArgumentError, ArgumentTypeError
 from .plant import Plant
 
@@ -131,7 +132,7 @@ class Region:
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict())
+        return dumps(self.to_dict())
 
 
 def _check_plant(plant: Any) -> Plant:
@@ -339,6 +340,14 @@ def _touches_edge(cells: Any, window: tuple[float, float, float, float]) -> bool
     return x0 <= kp0 + eps_x or x1 >= kp1 - eps_x or y0 <= ki0 + eps_y or y1 >= ki1 - eps_y
 
 
+@functools.lru_cache(maxsize=128)
+def _max_decay(num: bytes, den: bytes, delay: float) -> Any:
+    """max_decay of the plant (num, den, delay), once per plant and process."""
+    from .roots import max_decay
+
+    return max_decay(Plant(np.frombuffer(num), np.frombuffer(den), delay))
+
+
 def region(
     plant: Plant,
     sigma: float = 0.0,
@@ -367,6 +376,8 @@ def region(
     Returns
     -------
     Region
+        Empty at once, without curves, when sigma is at least the largest
+        decay any PI reaches (:func:`~hinfpi.max_decay`).
     """
     plant = _check_plant(plant)
     sigma, zeta = _check_spec(sigma, zeta)
@@ -375,6 +386,19 @@ def region(
             "zeta: a damping sector cannot hold with an exact delay (the loop has infinitely "
             "many roots, ever less damped); use plant.approximate(...) or leave zeta unset"
         )
+    reach = _max_decay(plant.num.tobytes(), plant.den.tobytes(), plant.delay) if sigma > 0 else None
+    if reach is not None:
+        if reach.attained and sigma >= reach.sigma:
+            # No PI reaches this decay (max_decay): the region is empty, and
+            # its curves, scaled by e^{sigma·delay}, need not be drawn.
+            if kp is None or ki is None:
+                guess = _first_arch_window(plant, 0.0, None)
+                kp = interval(kp, "kp") if kp is not None else (guess[0], guess[1])
+                ki = interval(ki, "ki") if ki is not None else (guess[2], guess[3])
+            else:
+                kp, ki = interval(kp, "kp"), interval(ki, "ki")
+            window = (kp[0], kp[1], ki[0], ki[1])
+            return Region(plant, sigma, zeta, window, (), (), shapely.Polygon())
     auto = kp is None or ki is None
     if auto:
         guess = _first_arch_window(plant, sigma, zeta)
@@ -384,6 +408,19 @@ def region(
         kp, ki = interval(kp, "kp"), interval(ki, "ki")
     window = (kp[0], kp[1], ki[0], ki[1])
     curves, cells = _decompose(plant, sigma, zeta, window)
+    if auto and cells.is_empty and reach is not None and reach.attained:
+        # Near the largest decay the region shrinks to a sliver round the
+        # max_decay controller, finer than the curves' sampling of a wide
+        # window: zoom in on that controller while it is admissible.
+        x, y = reach.kp, reach.ki
+        w, h = window[1] - window[0], window[3] - window[2]
+        if contains(plant, x, y, sigma=sigma, zeta=zeta):
+            for _ in range(6):
+                w, h = w / 8, h / 8
+                window = (x - w / 2, x + w / 2, y - h / 2, y + h / 2)
+                curves, cells = _decompose(plant, sigma, zeta, window)
+                if not cells.is_empty:
+                    break
     if auto and not cells.is_empty:
         if _touches_edge(cells, window):
             cx, cy = (window[0] + window[1]) / 2, (window[2] + window[3]) / 2
