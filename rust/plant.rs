@@ -92,11 +92,12 @@ impl Plant {
         } else {
             0.0
         };
+        let mut r = Vec::new();
         for p in [&self.num, &self.den] {
-            if p.len() > 1 {
-                let r = poly::companion_roots(p);
-                scale = r.iter().map(|z| z.norm()).fold(scale, f64::max);
-            }
+            // Aberth with exact zeros split off: nalgebra's Schur iteration
+            // does not return on the nilpotent companion matrix of s^k, k >= 3.
+            poly::roots(p, &mut r, false);
+            scale = r.iter().map(|z| z.norm()).fold(scale, f64::max);
         }
         if scale > 0.0 {
             scale

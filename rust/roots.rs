@@ -19,6 +19,8 @@ use crate::plant::{pade, Plant};
 use crate::poly;
 use num_complex::Complex64 as C;
 
+/// Walk steps all the counts of one bisection may take (~0.1 s).
+const BISECTION_STEPS: usize = 2_000_000;
 /// Padé order of the model whose roots seed Newton on delay loops.
 const PADE_ORDER: usize = 4;
 /// Certificates are first tried at α + ε with ε this fraction of the
@@ -180,8 +182,9 @@ impl RootFinder {
         let tol = REL_TOL * (hi + self.scale);
         let coeffs = ws.coeffs.clone();
         bisect(lo, hi, tol, |x| {
-            rational_left_of(&coeffs, x, &mut ws.shifted, &mut ws.buf)
+            Some(rational_left_of(&coeffs, x, &mut ws.shifted, &mut ws.buf))
         })
+        .unwrap_or(f64::NAN)
     }
 
     fn delay_abscissa(&self, c: &Counter, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
@@ -257,13 +260,14 @@ impl RootFinder {
         let lo = match best {
             Some(b) => b.re,
             None => {
-                // No root found at all: step down to a line with roots right of it.
+                // No root found at all: step down to a line with roots right
+                // of it, not so far that e^{τ|x|} makes the walk endless.
                 let mut x = -self.scale;
                 loop {
                     if c.count(kp, ki, x, &mut ws.walk) != Some(0) {
                         break x;
                     }
-                    if -x * delay > 500.0 {
+                    if -x * delay > 50.0 {
                         return f64::NAN;
                     }
                     x *= 2.0;
@@ -271,7 +275,14 @@ impl RootFinder {
             }
         };
         let tol = REL_TOL * (hi.abs() + lo.abs() + self.scale);
-        bisect(lo, hi, tol, |x| c.count(kp, ki, x, &mut ws.walk) == Some(0))
+        // Every count costs a walk: past a budget of steps, no certificate.
+        let mut spent = 0;
+        let a = bisect(lo, hi, tol, |x| {
+            let n = c.count(kp, ki, x, &mut ws.walk);
+            spent += ws.walk.steps;
+            (spent <= BISECTION_STEPS).then_some(n == Some(0))
+        });
+        a.unwrap_or(f64::NAN)
     }
 
     /// Adds a root found by Newton, and its conjugate, unless already there.
@@ -353,22 +364,28 @@ fn rational_left_of(p: &[f64], x: f64, shifted: &mut Vec<f64>, buf: &mut Vec<f64
 /// The least x in (lo, hi] that `clear` accepts, to `tol`, given that it
 /// accepts hi and (by monotonicity) every larger x. Returns the accepted
 /// end, so that the answer errs towards instability.
-fn bisect(mut lo: f64, mut hi: f64, tol: f64, mut clear: impl FnMut(f64) -> bool) -> f64 {
+/// None when `clear` gives up (None).
+fn bisect(
+    mut lo: f64,
+    mut hi: f64,
+    tol: f64,
+    mut clear: impl FnMut(f64) -> Option<bool>,
+) -> Option<f64> {
     if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
-        return hi;
+        return Some(hi);
     }
     for _ in 0..200 {
         if hi - lo <= tol {
             break;
         }
         let mid = 0.5 * (lo + hi);
-        if clear(mid) {
+        if clear(mid)? {
             hi = mid;
         } else {
             lo = mid;
         }
     }
-    hi
+    Some(hi)
 }
 
 #[cfg(test)]

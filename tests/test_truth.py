@@ -272,3 +272,15 @@ def test_large_delays_get_their_closed_form_region():
         kp0, kp1, _, _ = hinfpi.region(Plant.fopdt(1.0, T, L), 0.0).bounds
         assert abs(kp0 + 1.0) < 5e-3 * (kp_max + 1.0)
         assert abs(kp1 - kp_max) < 5e-3 * (kp_max + 1.0)
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.1, 1.0])
+def test_triple_integrator_answers(delay):
+    # Used to hang: nalgebra's Schur iteration on the nilpotent companion of s^3.
+    p = Plant([1.0], [1.0, 0.0, 0.0, 0.0], delay)
+    a = float(hinfpi.abscissa(p, 1.0, 0.1))
+    assert not hinfpi.contains(p, 1.0, 0.1)
+    assert reference_count(p, 1.0, 0.1, a + 1e-6 * (1 + abs(a))) == 0
+    assert reference_count(p, 1.0, 0.1, a - 1e-6 * (1 + abs(a))) >= 1
+    if delay == 0.0:
+        assert a == pytest.approx(np.roots([1.0, 0.0, 0.0, 1.0, 0.1]).real.max(), rel=1e-9)
