@@ -3,24 +3,29 @@ ki under an Ms bound."""
 
 from __future__ import annotations
 
-import json
 import math
+import warnings
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ._arrays import real_number
+from ._arrays import integer, real_number
+from ._json import dumps
 from .catalogue import specification
 from .criterion import _check_w1, frequency_grid, sensitivity_peak
-from .errors import ArgumentError
+from .errors import ArgumentError, UncertifiedWarning
 from .plant import Plant
 from .region import _check_plant, _check_spec, contains, region
 from .roots import abscissa
 from .sweep import sweep
 
 __all__ = ["Optimum", "optimize", "MaxKi", "max_ki", "iso_j"]
+
+#: Most points per axis of the coarse sweeps of :func:`optimize` and
+#: :func:`max_ki` (their cost grows with its square).
+MAX_GRID = 1000
 
 
 @dataclass(frozen=True)
@@ -33,11 +38,12 @@ class Optimum:
     sigma : float
         The D-region's decay.
     certificate : dict
-        How it was found: the coarse grid and its best J, every local search
-        (start, end, J), the tolerance reached on the gains (the final
-        simplex's diameter, relative to the region's span) and on J (the
-        spread of J over that simplex), and whether the optimum lies on the
-        region's boundary (then the infimum is approached from inside).
+        How it was found: how sigma was set (``rule``), the coarse grid and
+        its best J, every local search (start, end, J), the tolerance reached
+        on the gains (the final simplex's diameter, relative to the region's
+        span) and on J (the spread of J over that simplex), and whether the
+        optimum lies on the region's boundary (then the infimum is approached
+        from inside).
     """
 
     kp: float
@@ -51,7 +57,7 @@ class Optimum:
         return asdict(self)
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), default=float)
+        return dumps(self.to_dict())
 
 
 def _local_minima(j: NDArray[np.float64], k: int) -> list[tuple[int, int]]:
@@ -94,13 +100,39 @@ def optimize(
        in (kp, ki)) and the D-region, by SLSQP; kept only if it lowers J.
 
     The certificate records each stage and the tolerance reached.
+
+    Parameters
+    ----------
+    plant : Plant
+    settling_time, sigma : float, optional
+        The D-region, as for :func:`hinfpi.catalogue`. With neither, or with
+        sigma = 0, the decay is :data:`hinfpi.catalogue.STABILITY_MARGIN`
+        times the fastest any PI reaches: over the bare stability region of
+        a stable plant the infimum of J is 1, approached by the zero
+        controller, which leaves a closed-loop root at s = 0 and stabilises
+        nothing; the least J with a decay margin is a real controller.
+    zeta : float, optional
+        Minimum damping of a sector as well (rational loops).
+    w1 : float
+        Band of J (``inf``: Ms).
+    grid : int
+        Points per axis of the coarse sweep, 3 to :data:`MAX_GRID`.
+    starts : int
+        Local searches, from the best local minima of the grid; at least 1.
+    tol : float
+        Nelder–Mead tolerance on the gains, relative to the region's span; > 0.
     """
     from scipy.optimize import minimize
 
     plant = _check_plant(plant)
-    sig = specification(settling_time, sigma)[0]
+    grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
+    starts = integer(starts, "starts", minimum=1)
+    tol = real_number(tol, "tol")
+    if not tol > 0:
+        raise ArgumentError(f"tol: must be > 0, got {tol}")
+    sig, _, rule = specification(plant, settling_time, sigma, design=True)
     sig, zeta = _check_spec(sig, zeta)
-    w1 = _check_w1(w1)
+    w1 = _check_w1(w1, plant)
     reg = region(plant, sig, zeta=zeta)
     if reg.empty:
         raise ArgumentError(f"sigma: no PI reaches sigma = {sig:.4g} (see hinfpi.max_decay)")
@@ -146,13 +178,14 @@ def optimize(
         )
     best = min(runs, key=lambda r: r["J"])
     kp, ki = best["end"]
-    polished = _minimax_polish(plant, kp, ki, sig, zeta, w1, w)
+    polished = _minimax_polish(plant, kp, ki, sig, zeta, w1, w, (x0, x1, y0, y1))
     if polished is not None and polished[2] < best["J"]:
         kp, ki = polished[0], polished[1]
     j, wp = sensitivity_peak(plant, kp, ki, w1=w1, w=w)
     on_boundary = float(abscissa(plant, kp, ki)) > -sig - 1e-6 * max(sig, 1e-3)
     certificate = {
         "method": "coarse sweep, Nelder-Mead multistart inside the region, minimax SLSQP polish",
+        "rule": rule,
         "grid": grid,
         "grid_best_J": float(np.min(jgrid)),
         "runs": runs,
@@ -165,9 +198,19 @@ def optimize(
 
 
 def _minimax_polish(
-    plant: Plant, kp: float, ki: float, sig: float, zeta: float | None, w1: float, w: NDArray
+    plant: Plant,
+    kp: float,
+    ki: float,
+    sig: float,
+    zeta: float | None,
+    w1: float,
+    w: NDArray,
+    box: tuple[float, float, float, float],
 ) -> tuple[float, float, float] | None:
-    """SLSQP on max t s.t. |1 + L(jω_i)|² >= t at the active frequencies."""
+    """SLSQP on max t s.t. |1 + L(jω_i)|² >= t at the active frequencies,
+    inside `box` (the padded region's bounds): SLSQP's first steps can land
+    at gains of 1e16, where no count is certified and each try costs the
+    whole step budget."""
     from scipy.optimize import minimize
 
     g = plant.freqresp(w)
@@ -184,7 +227,11 @@ def _minimax_polish(
         return np.abs(1 + p * g[active] + i * h[active]) ** 2 - z[2]
 
     def inside(z: NDArray[np.float64]) -> float:
-        return -float(abscissa(plant, z[0] * scale[0], z[1] * scale[1])) - sig
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UncertifiedWarning)
+            a = float(abscissa(plant, z[0] * scale[0], z[1] * scale[1]))
+        # Uncertified (NaN) counts as outside.
+        return -a - sig if math.isfinite(a) else -1.0
 
     cons = [{"type": "ineq", "fun": margins}]
     if zeta is None:
@@ -194,6 +241,11 @@ def _minimax_polish(
         np.array([1.0, 1.0, q.min()]),
         method="SLSQP",
         constraints=cons,
+        bounds=[
+            tuple(sorted((box[0] / scale[0], box[1] / scale[0]))),
+            tuple(sorted((box[2] / scale[1], box[3] / scale[1]))),
+            (None, None),
+        ],
         options={"ftol": 1e-14, "maxiter": 200},
     )
     p, i = res.x[0] * scale[0], res.x[1] * scale[1]
@@ -233,10 +285,21 @@ def max_ki(
     For each kp of a grid over the region, the largest feasible ki is found by
     scanning and then bisecting the boundary of ``{Ms <= ms}``; the best kp is
     refined by a bounded scalar search on that top edge.
+
+    Parameters
+    ----------
+    plant : Plant
+    ms : float
+        The bound on Ms, > 1.
+    sigma, zeta : float
+        The D-region.
+    grid : int
+        Points of the kp and ki scans, 3 to :data:`MAX_GRID`.
     """
     from scipy.optimize import minimize_scalar
 
     plant = _check_plant(plant)
+    grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
     ms = real_number(ms, "ms")
     if ms <= 1.0:
         raise ArgumentError(f"ms: must be > 1 (Ms >= 1 for any loop), got {ms}")
