@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import hinfpi
-from hinfpi.batch import read_plants
+from hinfpi.batch import file_names, read_plants
 from hinfpi.cli import main
 from hinfpi.errors import ArgumentError, ArgumentTypeError
 
@@ -108,3 +108,68 @@ def test_plants_pickle_through_fresh_arrays():
     p = FAMILY[1]
     q = pickle.loads(pickle.dumps(p, protocol=5))
     assert q == p and q.num.flags.c_contiguous and q.num.flags.aligned
+
+
+def test_file_names_are_safe_and_distinct():
+    names = ["../x", "/abs/x", "a", "a", "A", "", ".hidden", "a b/c", "..", "réacteur 2", "a-2"]
+    stems = file_names(names)
+    assert stems == [
+        "x",
+        "abs-x",
+        "a",
+        "a-2",
+        "A-3",
+        "plant",
+        "hidden",
+        "a-b-c",
+        "plant-2",
+        "réacteur-2",
+        "a-2-2",
+    ]
+    assert len({t.lower() for t in stems}) == len(stems)
+    for t in stems:
+        assert "/" not in t and "\\" not in t and not t.startswith(".")
+    assert len(file_names(["n" * 1000])[0]) == 100
+
+
+@pytest.mark.parametrize(
+    "text,word",
+    [
+        ("name,num,den,delay\na,1,1 1,abc\n", "delay"),
+        ("name,num,den,delay\na,1,1 1,1\nb,1,1 q,0\n", "plant 2: den"),
+        ("name,num,den,delay\na,1,1 1,-2\n", "plant 1: delay"),
+    ],
+)
+def test_read_plants_names_the_bad_field(tmp_path, text, word):
+    src = tmp_path / "p.csv"
+    src.write_text(text)
+    with pytest.raises(ArgumentError, match=f"^file: .*{word}"):
+        read_plants(src)
+
+
+def test_read_plants_json_bad_fields(tmp_path):
+    src = tmp_path / "p.json"
+    src.write_text(json.dumps([{"num": [1], "den": [1, 1], "delay": [1, 2]}]))
+    with pytest.raises(ArgumentError, match="^file: plant 1: delay"):
+        read_plants(src)
+    src.write_text(json.dumps([{"num": ["a"], "den": [1, 1]}]))
+    with pytest.raises(ArgumentTypeError, match="^file: plant 1: num"):
+        read_plants(src)
+
+
+def test_batch_cli_keeps_every_file_inside_out(tmp_path, capsys):
+    src = tmp_path / "plants.csv"
+    # Delay-free plants told apart by their gain: quick to design.
+    src.write_text("name,num,den,delay\n../x,1,1 1,0\n/abs/x,2,1 1,0\na,3,1 1,0\na,4,1 1,0\n")
+    out = tmp_path / "deep" / "out"
+    argv = ["batch", str(src), "--sigma", "0.5", "--n", "1", "--jobs", "1", "--out", str(out)]
+    assert main(argv) == 0
+    written = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.json"))
+    assert written == [f"deep/out/{n}.json" for n in ("a-2", "a", "abs-x", "x")]
+    gains = {
+        n: json.loads((out / f"{n}.json").read_text())["plant"]["num"]
+        for n in ("x", "abs-x", "a", "a-2")
+    }
+    assert gains == {"x": [1.0], "abs-x": [2.0], "a": [3.0], "a-2": [4.0]}
+    rows = (out / "summary.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["../x", "/abs/x", "a", "a"]

@@ -150,3 +150,22 @@ def test_bode_plot(cstr_catalogue):
     assert hinfpi.plot_bode(cstr_catalogue, "C3", ax=axes) is fig2
     assert "C3" in axes[0].get_title()
     plt.close("all")
+
+
+def test_default_specification_gives_a_design_that_settles():
+    from hinfpi.catalogue import STABILITY_MARGIN
+
+    plant = hinfpi.examples.cstr()
+    cat = hinfpi.catalogue(plant, n=3)
+    reach = hinfpi.max_decay(plant).sigma
+    assert cat.sigma == pytest.approx(STABILITY_MARGIN * reach, rel=1e-12)
+    assert cat.rule.startswith("stability with a margin") and cat.settling_time is None
+    horizon = plant.delay + math.log(2500.0) / cat.sigma
+    for c in cat.everything:
+        assert c.decay >= cat.sigma * (1 - 1e-6)
+        assert 0 < c.reference.t[-1] <= horizon * (1 + 1e-12)
+        assert math.isfinite(c.reference.settling_time)
+        assert c.reference.settling_time < c.reference.t[-1]
+    assert cat.optimum.J < min(c.J for c in cat.candidates)
+    explicit = hinfpi.catalogue(plant, sigma=0.0, n=3)
+    assert explicit.to_records() == cat.to_records()

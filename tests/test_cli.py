@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 import hinfpi
+from hinfpi.catalogue import STABILITY_MARGIN
 from hinfpi.cli import main
 
 
@@ -159,3 +160,104 @@ def test_delay_model_flag(tmp_path, capsys):
     )
     data = json.loads(Path(tmp_path, "catalogue.json").read_text())
     assert data["plant"]["delay"] == 0.0 and len(data["candidates"]) == 3 + 1  # and the optimum
+
+
+def _no_computation(monkeypatch):
+    """Make every computation the commands could start fail the test."""
+    import hinfpi.batch
+    import hinfpi.cli
+
+    def boom(*args, **kwargs):
+        raise AssertionError("computed before the arguments were checked")
+
+    for name in ("catalogue", "region", "max_decay"):
+        monkeypatch.setattr(hinfpi.cli, name, boom)
+    monkeypatch.setattr(hinfpi.batch, "design_many", boom)
+
+
+def _one_line_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_out_that_is_a_file_is_refused_up_front(tmp_path, capsys, monkeypatch):
+    _no_computation(monkeypatch)
+    target = tmp_path / "report"
+    target.write_text("keep me")
+    line = _one_line_exit_2(
+        ["design", "--example", "cstr", "--settling-time", "90", "--out", str(target)], capsys
+    )
+    assert "--out" in line and "not a folder" in line
+    assert target.read_text() == "keep me"
+
+
+@pytest.mark.parametrize("where", ["under_a_file", "proc"])
+def test_out_that_cannot_be_created_is_refused_up_front(where, tmp_path, capsys, monkeypatch):
+    if where == "proc" and not Path("/proc/self").is_dir():
+        pytest.skip("needs /proc")
+    _no_computation(monkeypatch)
+    (tmp_path / "f").write_text("")
+    out = str(tmp_path / "f" / "sub") if where == "under_a_file" else "/proc/hinfpi-x"
+    for argv in (
+        ["design", "--example", "cstr", "--settling-time", "90", "--out", out],
+        ["explore", "--example", "cstr", "--out", out],
+    ):
+        line = _one_line_exit_2(argv, capsys)
+        assert "--out" in line and "cannot create" in line
+    assert not Path(out).exists()
+
+
+@pytest.mark.parametrize(
+    "argv,word",
+    [
+        (["region", "--example", "cstr", "--sigma", "1e300"], "sigma"),
+        (["region", "--example", "cstr", "--sigma", "inf"], "sigma"),
+        (["region", "--example", "cstr", "--settling-time", "1e-300"], "settling_time"),
+        (["region", "--num", "1", "--den", "1,2,1", "--sigma", "1e300"], "sigma"),
+        (["design", "--example", "cstr", "--sigma", "1e300"], "sigma"),
+        (["design", "--example", "cstr", "--w1", "1e-300"], "w1"),
+        (["design", "--example", "cstr", "--n", "1000"], "--n"),
+    ],
+)
+def test_absurd_specifications_are_refused_up_front(argv, word, capsys, monkeypatch):
+    _no_computation(monkeypatch)
+    line = _one_line_exit_2(argv, capsys)
+    assert word in line and "omega" not in line
+
+
+def test_batch_with_a_non_numeric_field_is_refused_up_front(tmp_path, capsys, monkeypatch):
+    _no_computation(monkeypatch)
+    for row, word in (("a,1,1 1,abc", "delay"), ("a,1,1 x,0", "den"), ("a,z,1 1,0", "num")):
+        src = tmp_path / "plants.csv"
+        src.write_text(f"name,num,den,delay\n{row}\n")
+        out = tmp_path / "out"
+        line = _one_line_exit_2(["batch", str(src), "--out", str(out)], capsys)
+        assert "plant 1" in line and word in line, line
+        assert not out.exists()
+
+
+def test_design_without_a_settling_time(tmp_path, capsys):
+    plant = hinfpi.examples.cstr()
+    assert main(["design", "--example", "cstr", "--n", "2", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    sigma = STABILITY_MARGIN * hinfpi.max_decay(plant).sigma
+    assert f"sigma = {sigma:.5g} (stability with a margin)" in out
+    data = json.loads((tmp_path / "catalogue.json").read_text())
+    assert data["sigma"] == pytest.approx(sigma)
+    assert all(c["settling_time"] is not None for c in data["candidates"])
+
+
+def test_region_of_an_integrator_says_the_decay_is_unbounded(capsys):
+    assert main(["region", "--num", "1", "--den", "1,0"]) == 0
+    out = capsys.readouterr().out
+    best = hinfpi.max_decay(hinfpi.Plant([1.0], [1.0, 0.0]))
+    assert not best.attained
+    assert "unbounded in the searched window" in out and f"{best.sigma:.6g}" in out
+    assert "settling time >=" not in out
+    # A plant whose fastest decay is attained still gets its bound.
+    assert main(["region", "--example", "cstr"]) == 0
+    assert "settling time >=" in capsys.readouterr().out

@@ -116,3 +116,92 @@ def test_native_errors_map_to_hinfpi_errors():
         _native.approximate(one, np.ones(2), 1.0, "bessel", 2)
     with pytest.raises(ArgumentError, match="kp, ki"):
         _native.abscissa(one, np.ones(2), 0.0, np.ones(2), np.ones(3))
+
+
+def _module(name):
+    import importlib
+
+    return importlib.import_module(name)
+
+
+def _boom(*args, **kwargs):
+    raise AssertionError("computed before the arguments were checked")
+
+
+P = hinfpi.examples.cstr()
+
+
+@pytest.mark.parametrize(
+    "call,exc,word",
+    [
+        (lambda: hinfpi.optimize(P, settling_time=1e-300), ArgumentError, "settling_time"),
+        (lambda: hinfpi.optimize(P, sigma=1e300), ArgumentError, "sigma"),
+        (lambda: hinfpi.optimize(P, starts=0), ArgumentError, "starts"),
+        (lambda: hinfpi.optimize(P, grid=2), ArgumentError, "grid"),
+        (lambda: hinfpi.optimize(P, grid=2.5), ArgumentTypeError, "grid"),
+        (lambda: hinfpi.optimize(P, tol=0.0), ArgumentError, "tol"),
+        (lambda: hinfpi.max_ki(P, grid=0), ArgumentError, "grid"),
+        (lambda: hinfpi.frequency_grid(P, 1.0, 0.05, n=-1), ArgumentError, "n"),
+        (lambda: hinfpi.frequency_grid(P, 1.0, 0.05, n=10**9), ArgumentError, "n"),
+        (lambda: hinfpi.catalogue(P, progress=5), ArgumentTypeError, "progress"),
+        (lambda: hinfpi.catalogue(P, n=10000), ArgumentError, "n"),
+        (lambda: hinfpi.catalogue(P, settling_time=1e-300), ArgumentError, "settling_time"),
+        (lambda: hinfpi.settling_sigma(0.0), ArgumentError, "settling_time"),
+        (lambda: hinfpi.settling_sigma(90.0, band=2.0), ArgumentError, "band"),
+        (lambda: hinfpi.explore(P, grid=1, show=False), ArgumentError, "grid"),
+    ],
+)
+def test_bad_design_arguments_are_refused_up_front(call, exc, word, monkeypatch):
+    # Nothing may be computed first: no region, no decay search, no sweep.
+    for mod in ("hinfpi.optimize", "hinfpi.catalogue", "hinfpi.explorer"):
+        for name in ("region", "max_decay", "sweep"):
+            if hasattr(_module(mod), name):
+                monkeypatch.setattr(_module(mod), name, _boom)
+    with pytest.raises(exc, match=rf"^{word}: ") as info:
+        call()
+    assert "omega" not in str(info.value)
+
+
+def test_sigma_bound_follows_the_delay_and_the_plant_scale():
+    from hinfpi.catalogue import MAX_SIGMA_DELAY, MAX_SIGMA_SCALE, specification
+
+    fast = hinfpi.Plant([1.0], np.poly([-1.0, -50.0]))  # fastest scale 50
+    for plant, limit in ((P, MAX_SIGMA_DELAY / P.delay), (fast, MAX_SIGMA_SCALE * 50.0)):
+        assert specification(plant, None, 0.99 * limit)[0] == 0.99 * limit
+        with pytest.raises(ArgumentError, match="^sigma: "):
+            specification(plant, None, 1.01 * limit)
+        ts = np.log(50) / limit
+        assert specification(plant, 1.01 * ts, None)[1] == 1.01 * ts
+        with pytest.raises(ArgumentError, match="^settling_time: "):
+            specification(plant, 0.99 * ts, None)
+
+
+def test_frequency_grid_bounds_are_inclusive():
+    from hinfpi.criterion import MAX_GRID
+
+    assert len(hinfpi.frequency_grid(P, 1.0, 0.05, n=2)) >= 2
+    assert len(hinfpi.frequency_grid(P, 1.0, 0.05, n=MAX_GRID)) >= MAX_GRID
+
+
+def test_max_ki_grid_blames_grid_not_ms():
+    with pytest.raises(ArgumentError, match="grid") as info:
+        hinfpi.max_ki(P, grid=0)
+    assert "ms" not in str(info.value)
+
+
+def test_absurd_band_is_refused_and_a_tiny_one_is_right():
+    kp, ki = 0.5, 0.02
+    with pytest.raises(ArgumentError, match="w1"):
+        hinfpi.sensitivity_peak(P, kp, ki, w1=1e-300)
+    # Just above the floor J is still exact: |S| rises with w there, so J = |S(j w1)|.
+    w1 = 1e-7
+    j, wp = hinfpi.sensitivity_peak(P, kp, ki, w1=w1)
+    s = 1j * w1
+    g = np.polyval(P.num, s) / np.polyval(P.den, s) * np.exp(-P.delay * s)
+    assert float(j) == pytest.approx(abs(1 / (1 + (kp + ki / s) * g)), rel=1e-9)
+    assert float(wp) == pytest.approx(w1)
+
+
+def test_explorer_refuses_a_plant_no_pi_stabilises():
+    with pytest.raises(ArgumentError, match="^plant: "):
+        hinfpi.explore(hinfpi.Plant([1.0], [1.0, -1.0], 3.0), show=False)

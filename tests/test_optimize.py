@@ -111,3 +111,23 @@ def test_iso_j_curves_are_on_the_ellipse_envelope(m):
         for kp, ki in c[:: max(1, len(c) // 8)]:
             rd = np.abs(1 + (kp + ki / (1j * w)) * g).min()
             assert 1 / rd == pytest.approx(m, rel=1e-6)
+
+
+def test_stability_only_is_a_real_controller_not_zero():
+    # At sigma = 0 the infimum of J over a stable plant's stability region is
+    # J = 1 at kp = ki = 0, which leaves a root at s = 0; the design reads
+    # "stability only" as a decay of STABILITY_MARGIN times the fastest reachable.
+    from hinfpi.catalogue import STABILITY_MARGIN
+
+    plant, _ = PLANTS["lag"]
+    margin = STABILITY_MARGIN * hinfpi.max_decay(plant).sigma
+    opt = hinfpi.optimize(plant)
+    assert opt.sigma == pytest.approx(margin, rel=1e-12)
+    assert opt.certificate["rule"].startswith("stability with a margin")
+    assert hinfpi.contains(plant, opt.kp, opt.ki, sigma=margin)
+    assert float(hinfpi.abscissa(plant, opt.kp, opt.ki)) <= -margin * (1 - 1e-6)
+    assert not hinfpi.contains(plant, 1e-9, 1e-9, sigma=margin)  # the zero controller is out
+    dense, _ = _dense_best(plant, margin)
+    assert 1.0 < opt.J <= dense * (1 + 1e-9)
+    same = hinfpi.optimize(plant, sigma=0.0)
+    assert (same.kp, same.ki, same.J) == (opt.kp, opt.ki, opt.J)

@@ -29,3 +29,32 @@ def test_core_errors_arrive_as_hinfpi_errors():
 
     with pytest.raises(ArgumentError, match="omega"):
         _native.crb(np.ones(1), np.ones(2), 0.0, "line", 0.0, 2.0, 1.0, (0, 1, 0, 1), 1e-3, 10)
+
+
+def test_every_imported_package_is_a_declared_dependency():
+    import re
+    import sys
+
+    import pytest
+
+    tomllib = pytest.importorskip("tomllib")
+    root = Path(__file__).resolve().parents[1]
+    deps = tomllib.loads((root / "pyproject.toml").read_text())["project"]["dependencies"]
+    floors = {
+        m["name"]: m["floor"]
+        for m in (re.match(r"(?P<name>[\w.-]+)\s*>=\s*(?P<floor>[\d.]+)", d) for d in deps)
+        if m
+    }
+    assert len(floors) == len(deps), deps  # every dependency has a floor
+    imported, sources = set(), ""
+    for path in Path(hinfpi.__file__).parent.glob("*.py"):
+        sources += path.read_text()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                imported.add(node.module.split(".")[0])
+    third_party = imported - set(sys.stdlib_module_names) - {"hinfpi", "__future__"}
+    assert third_party <= set(floors), third_party - set(floors)
+    if "np.trapezoid" in sources:  # new in NumPy 2.0
+        assert int(floors["numpy"].split(".")[0]) >= 2

@@ -52,6 +52,17 @@ def real_number(value: Any, name: str, *, minimum: float | None = None) -> float
     return v
 
 
+def integer(value: Any, name: str, *, minimum: int, maximum: int | None = None) -> int:
+    """`value` as an int in ``[minimum, maximum]``, refusing floats and bools."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ArgumentTypeError(f"{name}: must be an integer, got {type(value).__name__}")
+    v = int(value)
+    if v < minimum or (maximum is not None and v > maximum):
+        bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise ArgumentError(f"{name}: must be an integer {bound}, got {v}")
+    return v
+
+
 def interval(value: Any, name: str) -> tuple[float, float]:
     """A (lo, hi) pair with lo < hi, both finite."""
     try:

@@ -6,16 +6,20 @@ from __future__ import annotations
 import csv
 import functools
 import json
-from collections.abc import Iterable
+import re
+from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
 from .catalogue import Catalogue, catalogue
-from .errors import ArgumentError, ArgumentTypeError
+from .errors import ArgumentError, ArgumentTypeError, HinfpiError
 from .plant import Plant
 
-__all__ = ["design_many", "read_plants", "summary"]
+__all__ = ["design_many", "read_plants", "summary", "file_names"]
+
+#: Longest file stem :func:`file_names` gives.
+MAX_STEM = 100
 
 
 def design_many(
@@ -57,6 +61,13 @@ def _coefficients(text: str, what: str) -> list[float]:
         raise ArgumentError(f"{what}: not a list of numbers: {text!r}") from None
 
 
+def _number(value: Any, what: str) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"{what}: not a number: {value!r}") from None
+
+
 def read_plants(path: str | Path) -> list[tuple[str, Plant]]:
     """Named plants from a CSV or JSON file.
 
@@ -83,13 +94,52 @@ def read_plants(path: str | Path) -> list[tuple[str, Plant]]:
         if not isinstance(row, dict) or "num" not in row or "den" not in row:
             raise ArgumentError(f"file: plant {k + 1} needs 'num' and 'den'")
         where = f"file: plant {k + 1}"
-        num = row["num"] if isinstance(row["num"], list) else _coefficients(row["num"], where)
-        den = row["den"] if isinstance(row["den"], list) else _coefficients(row["den"], where)
-        delay = float(row.get("delay") or 0.0)
-        plants.append((str(row.get("name") or f"P{k + 1}"), Plant(num, den, delay)))
+        num, den = (
+            row[key] if isinstance(row[key], list) else _coefficients(row[key], f"{where}: {key}")
+            for key in ("num", "den")
+        )
+        delay = _number(row.get("delay") or 0.0, f"{where}: delay")
+        try:
+            plant = Plant(num, den, delay)
+        except HinfpiError as exc:
+            raise type(exc)(f"{where}: {exc}") from None
+        plants.append((str(row.get("name") or f"P{k + 1}"), plant))
     if not plants:
         raise ArgumentError("file: holds no plants")
     return plants
+
+
+def file_names(names: Sequence[str]) -> list[str]:
+    """Safe and distinct file stems for the plants' names, in order.
+
+    A name is a label, not a path: every run of characters other than
+    letters, digits, ``_``, ``.`` and ``-`` (path separators among them)
+    becomes ``-``; leading dots and dashes (``..``, hidden files, options) and
+    trailing dots are dropped, the stem is cut to :data:`MAX_STEM` characters,
+    and an empty one becomes ``plant``. Stems that then clash, ignoring case
+    (case-insensitive file systems), get ``-2``, ``-3``, ... in order.
+
+    Parameters
+    ----------
+    names : sequence of str
+
+    Returns
+    -------
+    list of str
+        One stem per name, none equal to another up to case.
+    """
+    stems: list[str] = []
+    taken: set[str] = set()
+    for name in names:
+        stem = re.sub(r"[^\w.-]+", "-", str(name)).lstrip(".-")[:MAX_STEM].rstrip(".")
+        stem = stem or "plant"
+        unique, k = stem, 1
+        while unique.lower() in taken:
+            k += 1
+            unique = f"{stem}-{k}"
+        taken.add(unique.lower())
+        stems.append(unique)
+    return stems
 
 
 def summary(names: list[str], cats: list[Catalogue]) -> list[dict[str, Any]]:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -14,14 +13,15 @@ from typing import Any
 import numpy as np
 import shapely
 
-from ._arrays import real_number
-from .criterion import _check_w1, sensitivity_peak
+from ._arrays import integer, real_number
+from ._json import dumps
+from .criterion import _check_w1, _plant_frequencies, sensitivity_peak
 from .errors import ArgumentError, ArgumentTypeError
 from .margins import Margins, margins
 from .plant import Plant
 from .region import Region, _check_plant, region
 from .responses import StepResponse, default_horizon, step_response
-from .roots import abscissa
+from .roots import abscissa, max_decay
 
 __all__ = ["Candidate", "Catalogue", "catalogue", "settling_sigma", "SETTLING_RULE"]
 
@@ -32,23 +32,103 @@ SETTLING_RULE = (
 )
 
 
+#: Largest ``sigma * delay`` accepted. On the shifted line ``s = -sigma + jω``
+#: the delay term of the quasi-polynomial carries ``exp(sigma * delay)``;
+#: ``e^500 ≈ 1e217`` still leaves the products inside the float range, and no
+#: PI reaches a decay of more than a few times ``1/delay`` anyway.
+MAX_SIGMA_DELAY = 500.0
+#: Largest sigma accepted, as a multiple of the plant's fastest frequency
+#: scale (its largest pole or zero modulus, or 1/delay; 1 if it has none):
+#: the shifted polynomial's coefficients grow like sigma**degree.
+MAX_SIGMA_SCALE = 1e6
+#: "Stability only" in a design: every root left of ``-STABILITY_MARGIN`` times
+#: the fastest decay any PI reaches (see :func:`specification`).
+STABILITY_MARGIN = 0.1
+#: Most candidates a catalogue computes (each costs a J, margins and two
+#: simulated responses).
+MAX_CANDIDATES = 100
+
+
 def settling_sigma(settling_time: float, band: float = 0.02) -> float:
-    """The decay ``sigma = ln(1/band) / Ts`` that the envelope rule asks for."""
+    """The decay ``sigma = ln(1/band) / Ts`` that the envelope rule asks for.
+
+    Parameters
+    ----------
+    settling_time : float
+        ``Ts > 0``.
+    band : float
+        The relative band, in (0, 1).
+    """
+    settling_time = real_number(settling_time, "settling_time")
+    if settling_time <= 0:
+        raise ArgumentError(f"settling_time: must be > 0, got {settling_time}")
+    band = real_number(band, "band")
+    if not 0 < band < 1:
+        raise ArgumentError(f"band: must lie in (0, 1), got {band}")
     return math.log(1.0 / band) / settling_time
 
 
-def specification(settling_time: Any, sigma: Any) -> tuple[float, float | None, str]:
-    """(sigma, target settling time, rule) from one of the two, or sigma = 0."""
+def _sigma_limit(plant: Plant) -> tuple[float, str]:
+    """The largest sigma accepted for `plant`, and why."""
+    limit = MAX_SIGMA_SCALE * max(_plant_frequencies(plant)[1])
+    why = f"{MAX_SIGMA_SCALE:g} times its fastest frequency scale"
+    if plant.has_delay and MAX_SIGMA_DELAY / plant.delay < limit:
+        limit, why = MAX_SIGMA_DELAY / plant.delay, f"sigma * delay <= {MAX_SIGMA_DELAY:g}"
+    return limit, why
+
+
+def specification(
+    plant: Plant, settling_time: Any, sigma: Any, *, design: bool = False
+) -> tuple[float, float | None, str]:
+    """(sigma, target settling time, rule) from one of the two, or sigma = 0.
+
+    Parameters
+    ----------
+    plant : Plant
+    settling_time, sigma : float or None
+        At most one of them. sigma must be finite, ``>= 0`` and at most
+        :func:`_sigma_limit` (``sigma * delay <= MAX_SIGMA_DELAY``, and
+        ``MAX_SIGMA_SCALE`` times the plant's fastest frequency scale); a
+        settling time must give such a sigma.
+    design : bool
+        For a design (catalogue, optimum), read sigma = 0, given or by
+        default, as ``STABILITY_MARGIN`` times the fastest decay any PI
+        reaches (:func:`hinfpi.max_decay`). J = sup |S| alone rewards weak
+        control: over the stability region of a stable plant its infimum is
+        J = 1, approached as kp, ki -> 0 (L -> 0), where the integrator
+        leaves a closed-loop root at s = 0 -- not a stabilising controller;
+        and the seed's boundary candidates would carry a root pair on the
+        imaginary axis (undamped, never settling, with no finite simulation
+        horizon). With the margin every candidate and the optimum decay, and
+        the rule says by how much.
+    """
     if settling_time is not None and sigma is not None:
         raise ArgumentError("settling_time, sigma: give one of them, not both")
+    limit, why = _sigma_limit(plant)
     if settling_time is not None:
-        target = real_number(settling_time, "settling_time")
-        if target <= 0:
-            raise ArgumentError(f"settling_time: must be > 0, got {target}")
-        return settling_sigma(target), target, SETTLING_RULE
-    if sigma is None:
+        sig, target, rule = settling_sigma(settling_time), float(settling_time), SETTLING_RULE
+        if sig > limit:
+            raise ArgumentError(
+                f"settling_time: must be >= {settling_sigma(limit):.4g} for this plant "
+                f"(sigma = ln(50)/Ts <= {limit:.4g}: {why}), got {target:.4g}"
+            )
+        return sig, target, rule
+    sig = 0.0 if sigma is None else real_number(sigma, "sigma", minimum=0.0)
+    if sig > limit:
+        raise ArgumentError(f"sigma: must be <= {limit:.4g} for this plant ({why}), got {sig:.4g}")
+    if sig > 0:
+        return sig, None, "sigma given directly"
+    if not design:
         return 0.0, None, "sigma = 0 (stability only)"
-    return real_number(sigma, "sigma", minimum=0.0), None, "sigma given directly"
+    reach = max_decay(plant).sigma
+    if not reach > 0:
+        raise ArgumentError("plant: no PI stabilises it (see hinfpi.max_decay)")
+    return (
+        STABILITY_MARGIN * reach,
+        None,
+        f"stability with a margin: sigma = {STABILITY_MARGIN:g} x the fastest decay any PI "
+        f"reaches ({reach:.4g})",
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,7 +263,7 @@ class Catalogue:
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=2)
+        return dumps(self.to_dict(), indent=2)
 
     def to_csv(self) -> str:
         rows = self.to_records()
@@ -262,11 +342,16 @@ def catalogue(
     plant : Plant
     settling_time, sigma : float
         The specification: one of them. A settling time becomes
-        ``sigma = ln(50)/Ts`` (:data:`SETTLING_RULE`). With neither, sigma = 0.
+        ``sigma = ln(50)/Ts`` (:data:`SETTLING_RULE`). With neither, or with
+        sigma = 0, plain stability with a margin: sigma is
+        :data:`STABILITY_MARGIN` times the fastest decay any PI reaches (see
+        ``specification``: at sigma = 0 itself the boundary candidates would
+        not decay, and the least J would be the zero controller).
     zeta : float, optional
         Minimum damping: a sector as well (rational loops).
     n : int
-        Number of candidates for ``"boundary"`` and ``"interior"``.
+        Number of candidates for ``"boundary"`` and ``"interior"``, 1 to
+        :data:`MAX_CANDIDATES`.
     w1 : float
         Band of J (``inf``: Ms).
     placement : {"boundary", "interior"} or sequence of (kp, ki)
@@ -279,18 +364,29 @@ def catalogue(
         extra candidate "opt".
     progress : callable, optional
         Called as ``progress(done, total)`` after each candidate.
+
+    Notes
+    -----
+    The responses are simulated over the longest default horizon of the
+    candidates (:func:`hinfpi.responses.default_horizon`), at most
+    ``delay + ln(2500)/sigma``: long enough for any loop of the D-region, so
+    that a candidate outside it (explicit placement) cannot ask for more.
     """
     plant = _check_plant(plant)
-    sig, target, rule = specification(settling_time, sigma)
-    w1 = _check_w1(w1)
-    reg = region(plant, sig, zeta=zeta)
     if isinstance(placement, str):
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ArgumentError(f"n: must be a positive integer, got {n!r}")
+        n = integer(n, "n", minimum=1, maximum=MAX_CANDIDATES)
         if placement not in ("boundary", "interior"):
             raise ArgumentError(
                 f"placement: must be 'boundary', 'interior' or (kp, ki) pairs, got {placement!r}"
             )
+    if progress is not None and not callable(progress):
+        raise ArgumentTypeError(
+            f"progress: must be callable as progress(done, total), got {type(progress).__name__}"
+        )
+    sig, target, rule = specification(plant, settling_time, sigma, design=True)
+    w1 = _check_w1(w1, plant)
+    reg = region(plant, sig, zeta=zeta)
+    if isinstance(placement, str):
         if reg.empty:
             raise ArgumentError(
                 f"sigma: no PI reaches sigma = {sig:.4g} for this plant (see hinfpi.max_decay)"
@@ -309,7 +405,10 @@ def catalogue(
         pts = [(a, b, None) for a, b in pairs]
         kind = "explicit"
     pts = sorted(pts, key=lambda p: p[0])
-    horizon = max(default_horizon(plant, p[0], p[1]) for p in pts)
+    horizon = min(
+        max(default_horizon(plant, p[0], p[1]) for p in pts),
+        plant.delay + math.log(50.0 / 0.02) / sig,
+    )
     if target is not None:
         horizon = max(horizon, 1.5 * target)
     jobs = [(f"C{k + 1}", kp, ki, s) for k, (kp, ki, s) in enumerate(pts)]

@@ -8,11 +8,20 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+from pathlib import Path
 from typing import NoReturn
 
 from . import examples
-from .catalogue import SETTLING_RULE, catalogue, settling_sigma
+from .catalogue import (
+    MAX_CANDIDATES,
+    SETTLING_RULE,
+    STABILITY_MARGIN,
+    catalogue,
+    specification,
+)
+from .criterion import _check_w1
 from .delays import DelayModel, Kautz, Laguerre, Pade, PadeCascade
 from .errors import HinfpiError
 from .plant import Plant
@@ -86,8 +95,10 @@ def _parser() -> argparse.ArgumentParser:
         help="the catalogue of candidate controllers and the report",
         description="Follow the seed's procedure: sigma from the settling time "
         f"({SETTLING_RULE}); the admissible region; n candidates; for each J, Ms, Mt, margins, "
-        "and the measured reference and load responses; the one of least J. Writes PNG and "
-        "SVG figures, catalogue.json, catalogue.csv and report.html into --out.",
+        "and the measured reference and load responses; the one of least J. With neither "
+        "--settling-time nor --sigma (or with --sigma 0), stability with a margin: sigma = "
+        f"{STABILITY_MARGIN:g} x the fastest decay any PI reaches. Writes PNG and SVG figures, "
+        "catalogue.json, catalogue.csv and report.html into --out.",
         epilog="examples:\n  hinfpi design --example cstr --settling-time 90 --out cstr-report\n"
         "  hinfpi design --num 1 --den 10,1 --delay 2 --sigma 0.05 --placement interior\n"
         "  hinfpi design --example cstr --settling-time 90 --delay-model pade-cascade:2 "
@@ -157,12 +168,36 @@ def _plant(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Plant:
     return plant if args.delay_model is None else plant.approximate(args.delay_model)
 
 
-def _sigma(parser: argparse.ArgumentParser, args: argparse.Namespace) -> float:
-    if args.settling_time is not None:
-        if not args.settling_time > 0:
-            parser.error(f"--settling-time: must be > 0, got {args.settling_time}")
-        return settling_sigma(args.settling_time)
-    return args.sigma if args.sigma is not None else 0.0
+def _sigma(args: argparse.Namespace, plant: Plant) -> float:
+    """sigma from --settling-time or --sigma (0 with neither), checked for
+    `plant` before any computation: finite, >= 0 and within the plant's bound
+    (``hinfpi.catalogue.specification``)."""
+    return specification(plant, args.settling_time, args.sigma)[0]
+
+
+def _out(parser: argparse.ArgumentParser, text: str, *, keep: bool = True) -> Path:
+    """--out as a folder, made now so that a path that cannot be one fails
+    before any computation; with ``keep=False`` (explore, which writes only
+    on demand) the folders made for the check are removed again."""
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        parser.error(f"--out: {text!r} exists and is not a folder")
+    made = [p for p in (out, *out.parents) if not p.exists()]
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        parser.error(f"--out: cannot create the folder {text!r} ({exc.strerror or exc})")
+    if not os.access(out, os.W_OK | os.X_OK):
+        parser.error(f"--out: cannot write into the folder {text!r}")
+    if not keep:
+        for p in made:
+            p.rmdir()
+    return out
+
+
+def _n(parser: argparse.ArgumentParser, n: int) -> None:
+    if not 1 <= n <= MAX_CANDIDATES:
+        parser.error(f"--n: must be an integer in [1, {MAX_CANDIDATES}], got {n}")
 
 
 def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -170,9 +205,11 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
     from .report import write_report
 
-    if args.n < 1:
-        parser.error(f"--n: must be >= 1, got {args.n}")
+    _n(parser, args.n)
     plant = _plant(parser, args)
+    _sigma(args, plant)
+    _check_w1(args.w1, plant)
+    out = _out(parser, args.out)
     bars: list[tqdm] = []
 
     def progress(done: int, total: int) -> None:
@@ -183,7 +220,7 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     cat = catalogue(
         plant,
         settling_time=args.settling_time,
-        sigma=None if args.settling_time is not None else (args.sigma or 0.0),
+        sigma=args.sigma,
         zeta=args.zeta,
         n=args.n,
         w1=args.w1,
@@ -192,7 +229,7 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     )
     for bar in bars:
         bar.close()
-    files = write_report(cat, args.out)
+    files = write_report(cat, out)
     print(f"plant   {plant}")
     rule = cat.rule.split(":")[0]
     print(f"spec    sigma = {cat.sigma:.5g} ({rule})")
@@ -212,12 +249,17 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 def _region(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     plant = _plant(parser, args)
-    sigma = _sigma(parser, args)
+    sigma = _sigma(args, plant)
     best = max_decay(plant)
     reg = region(plant, sigma, zeta=args.zeta)
     print(f"plant      {plant}")
     print(f"sigma      {sigma:.6g}  (every root has Re s < -sigma)")
-    if best.sigma > 0:
+    if not best.attained:
+        print(
+            f"max decay  unbounded in the searched window: sigma* >= {best.sigma:.6g} at its "
+            f"edge (kp = {best.kp:.6g}, ki = {best.ki:.6g}), no lower bound on the settling time"
+        )
+    elif best.sigma > 0:
         print(
             f"max decay  sigma* = {best.sigma:.6g} at kp = {best.kp:.6g}, ki = {best.ki:.6g}"
             f"  (settling time >= {math.log(50.0) / best.sigma:.4g})"
@@ -238,17 +280,21 @@ def _region(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 def _batch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     import csv
     import multiprocessing
-    import os
     from concurrent.futures import ProcessPoolExecutor
-    from pathlib import Path
 
-    from .batch import design_many, read_plants, summary
+    from .batch import design_many, file_names, read_plants, summary
 
-    if args.n < 1:
-        parser.error(f"--n: must be >= 1, got {args.n}")
+    _n(parser, args.n)
     if args.jobs < 0:
         parser.error(f"--jobs: must be >= 0, got {args.jobs}")
     named = read_plants(args.file)
+    for name, plant in named:
+        try:
+            _sigma(args, plant)
+            _check_w1(args.w1, plant)
+        except HinfpiError as exc:
+            raise type(exc)(f"{exc} (plant {name!r})") from None
+    out = _out(parser, args.out)
     names = [n for n, _ in named]
     jobs = args.jobs or os.cpu_count() or 1
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
@@ -256,20 +302,18 @@ def _batch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             [p for _, p in named],
             executor=pool,
             settling_time=args.settling_time,
-            sigma=None if args.settling_time is not None else (args.sigma or 0.0),
+            sigma=args.sigma,
             zeta=args.zeta,
             n=args.n,
             w1=args.w1,
         )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     rows = summary(names, cats)
     with open(out / "summary.csv", "w", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    for name, cat in zip(names, cats, strict=True):
-        (out / f"{name}.json").write_text(cat.to_json(), encoding="utf-8")
+    for stem, cat in zip(file_names(names), cats, strict=True):
+        (out / f"{stem}.json").write_text(cat.to_json(), encoding="utf-8")
     for r in rows:
         print(
             f"{r['plant']:<12} {r['best']:<4} kp = {r['kp']:<10.4g} ki = {r['ki']:<10.4g} "
@@ -282,9 +326,10 @@ def _batch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 def _explore(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from .explorer import explore
 
-    explore(
-        _plant(parser, args), sigma=_sigma(parser, args), zeta=args.zeta, w1=args.w1, out=args.out
-    )
+    plant = _plant(parser, args)
+    sigma = _sigma(args, plant)
+    _check_w1(args.w1, plant)
+    explore(plant, sigma=sigma, zeta=args.zeta, w1=args.w1, out=_out(parser, args.out, keep=False))
     return 0
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _native
-from ._arrays import finite_array, gain_pair, real_number
+from ._arrays import finite_array, gain_pair, integer, real_number
 from .errors import ArgumentError
 from .plant import Plant
 from .region import _check_plant
@@ -19,8 +19,19 @@ __all__ = ["sensitivity_peak", "frequency_grid"]
 #: there |S| lies within 0.1 % of 1.
 TAIL_GAIN = 1e-3
 
+#: Lowest band edge accepted, as a fraction of the plant's slowest frequency
+#: scale (its smallest pole or zero modulus, or 1/delay): a band that far
+#: below the plant's dynamics says nothing about robustness, and further down
+#: ``|ki G(jω)/ω|²`` overflows (J came out NaN for ``w1 = 1e-300``).
+MIN_W1 = 1e-6
 
-def _check_w1(w1: object) -> float:
+#: Most points of the log-spaced part of the default frequency grid.
+MAX_GRID = 10**6
+
+
+def _check_w1(w1: object, plant: Plant) -> float:
+    """The band edge: ``inf``, or finite and at least :data:`MIN_W1` times the
+    plant's slowest frequency scale."""
     if isinstance(w1, (int, float, np.integer, np.floating)) and math.isinf(float(w1)):
         if float(w1) < 0:
             raise ArgumentError(f"w1: must be > 0, got {w1}")
@@ -28,6 +39,12 @@ def _check_w1(w1: object) -> float:
     w1 = real_number(w1, "w1")
     if w1 <= 0:
         raise ArgumentError(f"w1: must be > 0, got {w1}")
+    floor = MIN_W1 * min(_plant_frequencies(plant)[1])
+    if w1 < floor:
+        raise ArgumentError(
+            f"w1: must be >= {floor:.3g} ({MIN_W1:g} times the plant's slowest frequency "
+            f"scale), got {w1:g}"
+        )
     return w1
 
 
@@ -52,18 +69,19 @@ def frequency_grid(
       ``(max|kp| + max|ki|/ω)·|G(jω)|`` on |L| still exceeds 1e-3 (beyond it
       |S| stays within 0.1 % of 1), capped at ``w1``; ``w1`` itself is
       included when finite.
-    * ``n`` log-spaced points on that span; with a delay, also a linear grid
-      fine enough (``π/(8·delay)``) to follow the rotation of ``e^{-jωτ}``
-      where |L| > 5 %; and 101 points across each lightly damped
-      (ζ < 0.3) pole or zero, ``ω_n (1 ± 6ζ)``, so that sharp resonances are
-      never stepped over.
+    * ``n`` log-spaced points on that span (``2 <= n <= MAX_GRID``); with a
+      delay, also a linear grid fine enough (``π/(8·delay)``) to follow the
+      rotation of ``e^{-jωτ}`` where |L| > 5 %; and 101 points across each
+      lightly damped (ζ < 0.3) pole or zero, ``ω_n (1 ± 6ζ)``, so that sharp
+      resonances are never stepped over.
 
     The peak found on the grid is then refined by Brent's method on the
     exact ``|1 + L(jω)|²``, so J does not depend on the grid's resolution
     once the grid has found the right peak.
     """
     plant = _check_plant(plant)
-    w1 = _check_w1(w1)
+    w1 = _check_w1(w1, plant)
+    n = integer(n, "n", minimum=2, maximum=MAX_GRID)
     p, i, _ = gain_pair(kp, ki)
     roots, scales = _plant_frequencies(plant)
     pi_zeros = np.abs(i[p != 0] / p[p != 0])
@@ -125,7 +143,7 @@ def sensitivity_peak(
         infinite frequency.
     """
     plant = _check_plant(plant)
-    w1 = _check_w1(w1)
+    w1 = _check_w1(w1, plant)
     p, i, shape = gain_pair(kp, ki)
     grid = (
         frequency_grid(plant, p, i, w1=w1)

@@ -20,9 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from .catalogue import catalogue, settling_sigma
+from ._arrays import integer
+from .catalogue import catalogue, specification
+from .errors import ArgumentError
 from .margins import loop_response, margins
-from .optimize import iso_j
+from .optimize import MAX_GRID, iso_j
 from .plant import Plant
 from .plots import label_plane, mark_best
 from .region import _check_plant, region
@@ -52,13 +54,14 @@ class Explorer:
         import matplotlib.pyplot as plt
         from matplotlib.widgets import Slider
 
+        grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
         self.plant, self.zeta, self.w1, self.grid, self.out = plant, zeta, w1, grid, Path(out)
         self.added: list[tuple[float, float]] = []
         self.selected: tuple[float, float] | None = None
         self.saved: dict[str, Path] = {}
         reach = max_decay(plant).sigma
         if not reach > 0:
-            raise ValueError("plant: no PI stabilises it, there is nothing to explore")
+            raise ArgumentError("plant: no PI stabilises it, there is nothing to explore")
         self.window = region(plant, 0.0, zeta=zeta).window
         self.fig = plt.figure(figsize=(13, 7.5), layout="constrained")
         gs = self.fig.add_gridspec(3, 2, width_ratios=(1.35, 1.0))
@@ -224,7 +227,7 @@ def explore(
     ``show=False`` builds it without entering the GUI loop (scripts, tests).
     """
     plant = _check_plant(plant)
-    start = settling_sigma(settling_time) if settling_time else (sigma or 0.0)
+    start = specification(plant, settling_time, sigma)[0]
     ex = Explorer(plant, start, zeta=zeta, w1=w1, grid=grid, out=out)
     if show:
         import matplotlib.pyplot as plt

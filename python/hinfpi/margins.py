@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
@@ -11,6 +10,7 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from ._arrays import real_number
+from ._json import dumps, jsonable
 from .criterion import frequency_grid, sensitivity_peak
 from .plant import Plant
 from .region import _check_plant
@@ -58,10 +58,10 @@ class Margins:
     w_mt: float
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: (v if math.isfinite(v) else None) for k, v in asdict(self).items()}
+        return jsonable(asdict(self))
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict())
+        return dumps(self.to_dict())
 
 
 def loop_response(plant: Plant, kp: float, ki: float, w: Any) -> np.ndarray:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -11,6 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _native
 from ._arrays import finite_array, real_array, real_number
+from ._json import dumps
 from .delays import DelayModel
 from .errors import ArgumentTypeError, PlantError
 
@@ -128,7 +128,7 @@ class Plant:
         return {"num": self.num.tolist(), "den": self.den.tolist(), "delay": self.delay}
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict())
+        return dumps(self.to_dict())
 
     def __repr__(self) -> str:
         return f"Plant(num={self.num.tolist()}, den={self.den.tolist()}, delay={self.delay})"

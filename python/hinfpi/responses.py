@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -12,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _native
 from ._arrays import finite_array, real_number
+from ._json import dumps, jsonable
 from .delays import Pade
 from .errors import ArgumentError
 from .plant import Plant
@@ -82,22 +82,21 @@ class StepResponse:
         return {n: getattr(self, n) for n in names}
 
     def to_dict(self) -> dict[str, Any]:
-        def num(x: float) -> float | None:
-            return x if math.isfinite(x) else None
-
-        return {
-            "input": self.input,
-            "kp": self.kp,
-            "ki": self.ki,
-            "band": self.band,
-            "t": self.t.tolist(),
-            "y": self.y.tolist(),
-            "u": self.u.tolist(),
-            **{k: num(v) for k, v in self.metrics().items()},
-        }
+        return jsonable(
+            {
+                "input": self.input,
+                "kp": self.kp,
+                "ki": self.ki,
+                "band": self.band,
+                "t": self.t,
+                "y": self.y,
+                "u": self.u,
+                **self.metrics(),
+            }
+        )
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict())
+        return dumps(self.to_dict())
 
 
 def _crossing(t: NDArray, y: NDArray, level: float) -> float:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -12,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _native
 from ._arrays import finite_array
+from ._json import dumps, jsonable
 from .criterion import _check_w1, frequency_grid, sensitivity_peak
 from .errors import ArgumentError
 from .plant import Plant
@@ -83,10 +83,6 @@ class Sweep:
     best: SweepBest | None
 
     def to_dict(self) -> dict[str, Any]:
-        def clean(a: NDArray[Any]) -> list[Any]:
-            # JSON has no inf/NaN: null stands for them.
-            return np.where(np.isfinite(a), a, None).tolist() if a.dtype.kind == "f" else a.tolist()
-
         return {
             "plant": self.plant.to_dict(),
             "sigma": self.sigma,
@@ -94,15 +90,15 @@ class Sweep:
             "w1": None if math.isinf(self.w1) else self.w1,
             "kp": self.kp.tolist(),
             "ki": self.ki.tolist(),
-            "J": clean(self.J),
-            "w_peak": clean(self.w_peak),
-            "abscissa": self.abscissa.tolist(),
+            "J": jsonable(self.J),
+            "w_peak": jsonable(self.w_peak),
+            "abscissa": jsonable(self.abscissa),
             "admissible": self.admissible.tolist(),
             "best": None if self.best is None else self.best.to_dict(),
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict())
+        return dumps(self.to_dict())
 
 
 def _axis(values: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -179,7 +175,7 @@ def sweep(
     """
     plant = _check_plant(plant)
     sigma, zeta = _check_spec(sigma, zeta)
-    w1 = _check_w1(w1)
+    w1 = _check_w1(w1, plant)
     kp, ki = _axis(kp, "kp"), _axis(ki, "ki")
     if w is None:
         corners_p = np.array([kp[0], kp[-1], kp[0], kp[-1]])
