@@ -11,6 +11,7 @@ pub mod region;
 pub mod roots;
 pub mod sim;
 pub mod sweep;
+pub mod timesweep;
 
 #[cfg(feature = "python")]
 mod py;

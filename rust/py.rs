@@ -4,6 +4,7 @@
 use crate::error::Error;
 use crate::region::{self, DRegion, Edge, Window};
 use crate::sim;
+use crate::timesweep;
 use crate::{DelayModel, Plant};
 use numpy::{Complex64, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -307,6 +308,48 @@ fn step_response<'py>(
     )
 }
 
+/// Measures of the responses of every (kp[i], ki[i]): settling_time,
+/// overshoot, rise_time, iae, load_iae, load_peak, load_recovery_time,
+/// horizon, step (float arrays) and stable (bool).
+#[pyfunction]
+#[pyo3(signature = (num, den, delay, kp, ki, band, horizon, steps))]
+#[allow(clippy::too_many_arguments)]
+fn time_sweep<'py>(
+    py: Python<'py>,
+    num: PyReadonlyArray1<'py, f64>,
+    den: PyReadonlyArray1<'py, f64>,
+    delay: f64,
+    kp: PyReadonlyArray1<'py, f64>,
+    ki: PyReadonlyArray1<'py, f64>,
+    band: f64,
+    horizon: Option<f64>,
+    steps: usize,
+) -> PyResult<Bound<'py, PyTuple>> {
+    let p = plant(py, &num, &den, delay)?;
+    let (kp, ki) = (slice(&kp, "kp")?, slice(&ki, "ki")?);
+    let timing = timesweep::Timing {
+        band,
+        horizon,
+        steps,
+    };
+    let m = run(py, || timesweep::time_sweep(&p, kp, ki, timing))?;
+    let column =
+        |f: fn(&timesweep::Metrics) -> f64| PyArray1::from_iter(py, m.iter().map(f)).into_any();
+    let mut out = vec![
+        column(|m| m.settling_time),
+        column(|m| m.overshoot),
+        column(|m| m.rise_time),
+        column(|m| m.iae),
+        column(|m| m.load_iae),
+        column(|m| m.load_peak),
+        column(|m| m.load_recovery_time),
+        column(|m| m.horizon),
+        column(|m| m.step),
+    ];
+    out.push(PyArray1::from_iter(py, m.iter().map(|m| m.stable)).into_any());
+    PyTuple::new(py, out)
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate_plant, m)?)?;
@@ -320,6 +363,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sensitivity_peak, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(step_response, m)?)?;
+    m.add_function(wrap_pyfunction!(time_sweep, m)?)?;
     m.add("PARALLEL_THRESHOLD", crate::PARALLEL_THRESHOLD)?;
     Ok(())
 }

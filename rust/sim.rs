@@ -47,7 +47,7 @@ impl Response {
 }
 
 /// Controllable canonical realisation of num/den: (A, B, C, D).
-fn realise(plant: &Plant) -> (DMatrix<f64>, DVector<f64>, DVector<f64>, f64) {
+pub(crate) fn realise(plant: &Plant) -> (DMatrix<f64>, DVector<f64>, DVector<f64>, f64) {
     let den: Vec<f64> = plant.den().iter().map(|c| c / plant.den()[0]).collect();
     let n = den.len() - 1;
     let mut num = vec![0.0; n + 1 - plant.num().len()];
@@ -126,27 +126,28 @@ fn levels(input: Input) -> (f64, f64) {
     }
 }
 
-fn rational(
+/// The delay-free loop as X' = M X, X = [x; z; 1] (the last state is the
+/// constant 1 that carries the input), with y and u as rows on X.
+pub(crate) fn closed_loop(
     plant: &Plant,
     kp: f64,
     ki: f64,
     input: Input,
-    h: f64,
-    steps: usize,
-    at: &[f64],
-) -> (Response, Response) {
+) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
     let (a, b, c, d) = realise(plant);
     let n = a.nrows();
     let (r, dist) = levels(input);
     // y = c·x + d·(u + dist), u = kp (r - y) + ki z  =>  solve for y.
     let g = 1.0 / (1.0 + d * kp);
-    // Output and control as affine maps of the state X = [x; z; 1].
-    let record = |out: &mut Response, t: f64, x: &DVector<f64>| {
-        let (xp, z) = (x.rows(0, n), x[n]);
-        let y = g * (c.dot(&xp) + d * (kp * r + ki * z + dist));
-        out.push(t, y, kp * (r - y) + ki * z);
-    };
-    // X' = M X, with u + dist at the plant input.
+    let mut oy = DVector::zeros(n + 2);
+    for j in 0..n {
+        oy[j] = g * c[j];
+    }
+    oy[n] = g * d * ki;
+    oy[n + 1] = g * d * (kp * r + dist);
+    let mut ou = &oy * -kp;
+    ou[n] += ki;
+    ou[n + 1] += kp * r;
     let mut m = DMatrix::zeros(n + 2, n + 2);
     // Rows of the state equation, using y = g (c x + d ki z + d (kp r + dist)).
     for i in 0..n {
@@ -161,9 +162,23 @@ fn rational(
     }
     m[(n, n)] = -g * d * ki;
     m[(n, n + 1)] = r - g * d * (kp * r + dist);
-    // The last state is the constant 1 that carries the inputs: one matrix
-    // exponential gives the exact step-invariant map.
+    (m, oy, ou)
+}
+
+fn rational(
+    plant: &Plant,
+    kp: f64,
+    ki: f64,
+    input: Input,
+    h: f64,
+    steps: usize,
+    at: &[f64],
+) -> (Response, Response) {
+    let (m, oy, ou) = closed_loop(plant, kp, ki, input);
+    let record = |out: &mut Response, t: f64, x: &DVector<f64>| out.push(t, oy.dot(x), ou.dot(x));
+    // One matrix exponential gives the exact step-invariant map.
     let phi = (&m * h).exp();
+    let n = m.nrows() - 2;
     let mut x = DVector::zeros(n + 2);
     x[n + 1] = 1.0;
     let (mut grid, mut samples) = (Response::default(), Response::default());

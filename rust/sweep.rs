@@ -83,21 +83,31 @@ impl Peaks<'_> {
 /// Closed-loop stability, the condition for a finite J. ki = 0 is a P
 /// controller: its loop den + kp·num·e^{-τs} has no root at s = 0 (the
 /// D-decomposition keeps that root, and ki = 0 out of every region).
-struct Stability {
+pub(crate) struct Stability {
     pi: Membership,
     p: RootFinder,
 }
 
 impl Stability {
-    fn new(plant: &Plant) -> Result<Self> {
+    pub(crate) fn new(plant: &Plant) -> Result<Self> {
         Ok(Stability {
             pi: Membership::new(plant, DRegion::new(0.0, None)?)?,
             p: RootFinder::proportional(plant),
         })
     }
 
+    /// The certified abscissa of the loop `holds` judges: the P loop's for
+    /// ki = 0, the PI loop's otherwise (NaN when uncertified).
+    pub(crate) fn abscissa(&self, kp: f64, ki: f64, ws: &mut Workspace) -> f64 {
+        if ki == 0.0 {
+            self.p.abscissa(kp, 0.0, ws, false)
+        } else {
+            self.pi.finder().abscissa(kp, ki, ws, true)
+        }
+    }
+
     /// `abscissa`: the PI loop's certified abscissa if known (else NaN).
-    fn holds(&self, kp: f64, ki: f64, abscissa: f64, ws: &mut Workspace) -> bool {
+    pub(crate) fn holds(&self, kp: f64, ki: f64, abscissa: f64, ws: &mut Workspace) -> bool {
         if ki == 0.0 {
             self.p.left_of(kp, 0.0, 0.0, ws)
         } else {

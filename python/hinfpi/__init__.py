@@ -29,6 +29,7 @@ from .region import Curve, Region, contains, region
 from .responses import StepResponse, step_response
 from .roots import MaxDecay, abscissa, max_decay
 from .sweep import Sweep, SweepBest, sweep
+from .timesweep import TimeSweep, time_sweep
 
 __all__ = [
     "Plant",
@@ -48,6 +49,8 @@ __all__ = [
     "sweep",
     "Sweep",
     "SweepBest",
+    "time_sweep",
+    "TimeSweep",
     "plot_sweep",
     "plot_region",
     "plot_reference",

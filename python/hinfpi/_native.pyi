@@ -83,3 +83,24 @@ def step_response(
     NDArray[np.float64],
     NDArray[np.float64],
 ]: ...
+def time_sweep(
+    num: NDArray[np.float64],
+    den: NDArray[np.float64],
+    delay: float,
+    kp: NDArray[np.float64],
+    ki: NDArray[np.float64],
+    band: float,
+    horizon: float | None,
+    steps: int,
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.bool_],
+]: ...

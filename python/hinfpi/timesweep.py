@@ -1,0 +1,213 @@
+"""Time-domain maps: every controller of a (kp, ki) grid simulated with the
+exact dead time, and what its reference and load responses measure."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _native
+from ._arrays import finite_array, integer, real_number
+from ._json import dumps, jsonable
+from .errors import ArgumentError
+from .plant import Plant
+from .region import _check_plant
+
+__all__ = ["TimeSweep", "time_sweep", "MEASURES"]
+
+#: The maps a time sweep holds, in the core's order.
+MEASURES = (
+    "settling_time",
+    "overshoot",
+    "rise_time",
+    "iae",
+    "load_iae",
+    "load_peak",
+    "load_recovery_time",
+    "horizon",
+    "step",
+)
+
+#: Default steps over each controller's horizon. The plant's transition over
+#: a step is exact and the delayed input is a cubic Hermite interpolant, so
+#: 500 steps put the measured times within about 1e-6 of a solve 250 times
+#: finer (the CSTR over 400 s).
+STEPS = 500
+
+
+@dataclass(frozen=True, eq=False)
+class TimeSweep:
+    """Measured responses over a grid of controllers.
+
+    Maps have shape ``(len(ki), len(kp))``: rows follow ki, columns kp.
+
+    Attributes
+    ----------
+    kp, ki : ndarray
+        The grid's axes.
+    band : float
+        Relative band of the settling and recovery times.
+    stable : ndarray of bool
+        Every closed-loop root in Re s < 0, by the certified count.
+    settling_time : ndarray
+        Unit reference step: the last exit from ``|y - y_final| <= band·|y_final|``,
+        interpolated within a step; ``inf`` for an unstable loop, or one that
+        has not settled by the end of its horizon.
+    overshoot : ndarray
+        Reference step: ``max y / y_final - 1`` in %, ``>= 0``; ``inf`` when unstable.
+    rise_time : ndarray
+        Reference step: from 10 % to 90 % of ``y_final``; NaN when unstable.
+    iae : ndarray
+        Reference step: ``∫|1 - y| dt`` over the horizon; ``inf`` when the
+        error does not settle to 0 (unstable, or P control).
+    load_iae, load_peak, load_recovery_time : ndarray
+        Unit load step at the plant input: ``∫|y| dt``, ``max |y|`` and the last
+        time ``|y - y_final| > band · max|y|``; ``inf`` when unstable (and the
+        IAE also under P control, which leaves an offset).
+    horizon, step : ndarray
+        Each controller's simulated span and step (0 and NaN when unstable):
+        by default ``delay + ln(50/band)/|abscissa|``, the time the slowest
+        mode takes to fall to band/50, as :func:`hinfpi.step_response` uses.
+    """
+
+    plant: Plant
+    kp: NDArray[np.float64]
+    ki: NDArray[np.float64]
+    band: float
+    stable: NDArray[np.bool_]
+    settling_time: NDArray[np.float64]
+    overshoot: NDArray[np.float64]
+    rise_time: NDArray[np.float64]
+    iae: NDArray[np.float64]
+    load_iae: NDArray[np.float64]
+    load_peak: NDArray[np.float64]
+    load_recovery_time: NDArray[np.float64]
+    horizon: NDArray[np.float64]
+    step: NDArray[np.float64]
+
+    def meets(
+        self, settling_time: float | None = None, overshoot: float | None = None
+    ) -> NDArray[np.bool_]:
+        """Where the loop is stable and the measured settling time is at most
+        `settling_time` (and the overshoot at most `overshoot` %)."""
+        ok = self.stable.copy()
+        if settling_time is not None:
+            ok &= self.settling_time <= real_number(settling_time, "settling_time")
+        if overshoot is not None:
+            ok &= self.overshoot <= real_number(overshoot, "overshoot")
+        return ok
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable(
+            {
+                "plant": self.plant.to_dict(),
+                "band": self.band,
+                "kp": self.kp,
+                "ki": self.ki,
+                "stable": self.stable,
+                **{name: getattr(self, name) for name in MEASURES},
+            }
+        )
+
+    def to_json(self) -> str:
+        return dumps(self.to_dict())
+
+
+def _axis(values: ArrayLike, name: str) -> NDArray[np.float64]:
+    a = np.ascontiguousarray(finite_array(values, name))
+    if a.ndim != 1 or len(a) < 1:
+        raise ArgumentError(f"{name}: must be a 1-D grid of at least 1 value, got shape {a.shape}")
+    if not np.all(np.diff(a) > 0):
+        raise ArgumentError(f"{name}: grid values must be strictly increasing")
+    return a
+
+
+def measure_pairs(
+    plant: Plant,
+    kp: ArrayLike,
+    ki: ArrayLike,
+    *,
+    t: float | None = None,
+    band: float = 0.02,
+    steps: int = STEPS,
+) -> dict[str, NDArray[Any]]:
+    """The measures of controllers given as pairs (flat arrays of one length).
+
+    Parameters are as for :func:`time_sweep`; the result maps each name of
+    :data:`MEASURES` and ``"stable"`` to an array with one value per pair.
+    """
+    plant = _check_plant(plant)
+    p = np.ascontiguousarray(finite_array(kp, "kp")).ravel()
+    i = np.ascontiguousarray(finite_array(ki, "ki")).ravel()
+    if len(p) != len(i):
+        raise ArgumentError(f"kp, ki: need the same number of values, got {len(p)} and {len(i)}")
+    band = real_number(band, "band")
+    if not 0 < band < 1:
+        raise ArgumentError(f"band: must lie in (0, 1), got {band}")
+    if t is not None:
+        t = real_number(t, "t")
+        if not t > 0:
+            raise ArgumentError(f"t: the horizon must be > 0, got {t}")
+    steps = integer(steps, "steps", minimum=2, maximum=2_000_000)
+    *maps, stable = _native.time_sweep(plant.num, plant.den, plant.delay, p, i, band, t, steps)
+    return {"stable": stable, **dict(zip(MEASURES, maps, strict=True))}
+
+
+def time_sweep(
+    plant: Plant,
+    kp: ArrayLike,
+    ki: ArrayLike,
+    *,
+    t: float | None = None,
+    band: float = 0.02,
+    steps: int = STEPS,
+) -> TimeSweep:
+    """Simulate every controller of the grid ``kp × ki`` and measure its
+    reference and load step responses, with the exact dead time.
+
+    Parameters
+    ----------
+    plant : Plant
+    kp, ki : array_like
+        Increasing 1-D axes of the grid.
+    t : float, optional
+        A common horizon. Default: each stable controller's own,
+        ``delay + ln(50/band)/|abscissa|`` from its certified abscissa, long
+        enough for its slowest mode to fall to band/50, so every stable
+        controller is seen settling.
+    band : float
+        Relative band of the settling and recovery times, in (0, 1).
+    steps : int
+        Steps over each horizon, at least; the step also resolves the
+        fastest closed-loop root that matters (a quarter radian per step)
+        and divides the delay.
+
+    Returns
+    -------
+    TimeSweep
+        Maps of shape ``(len(ki), len(kp))``.
+
+    Notes
+    -----
+    One simulation per controller gives both responses: the load response
+    ``y_d = G S`` is simulated, and the reference response is
+    ``y_r = C y_d = kp y_d + ki ∫y_d``. With a delay the plant's transition
+    over a step is exact and shared by every controller; the delayed
+    controller output is a cubic Hermite interpolant of its stored samples
+    and slopes (fourth order, the kinks at multiples of the delay on grid
+    points). Without one each loop is discretised exactly. Unstable loops
+    (certified count) are not simulated.
+    """
+    kp_axis, ki_axis = _axis(kp, "kp"), _axis(ki, "ki")
+    gp, gi = np.meshgrid(kp_axis, ki_axis)
+    out = measure_pairs(plant, gp, gi, t=t, band=band, steps=steps)
+    shape = gi.shape
+    maps = {name: a.reshape(shape) for name, a in out.items()}
+    for a in maps.values():
+        a.setflags(write=False)
+    for a in (kp_axis, ki_axis):
+        a.setflags(write=False)
+    return TimeSweep(_check_plant(plant), kp_axis, ki_axis, float(band), **maps)

@@ -1,0 +1,209 @@
+"""time_sweep against independent simulations: python-control on delay-free
+loops (exact), a numpy RK4 with a delay buffer written here, and
+hinfpi.step_response at the same points."""
+
+import control
+import numpy as np
+import pytest
+
+import hinfpi
+from hinfpi.errors import ArgumentError, ArgumentTypeError
+from hinfpi.timesweep import measure_pairs
+
+CSTR = hinfpi.examples.cstr()
+
+
+def last_exit(t, y, fin, lim):
+    out = np.flatnonzero(np.abs(y - fin) > lim)
+    if len(out) == 0:
+        return 0.0
+    k = out[-1]
+    assert k < len(t) - 1, "not settled within the reference's horizon"
+    a, b = abs(y[k] - fin), abs(y[k + 1] - fin)
+    return t[k] + (a - lim) * (t[k + 1] - t[k]) / (a - b)
+
+
+def crossing(t, y, level):
+    k = np.flatnonzero(y >= level)[0]
+    return t[k - 1] + (level - y[k - 1]) * (t[k] - t[k - 1]) / (y[k] - y[k - 1])
+
+
+def measures(t, yr, yd, band=0.02):
+    """The metrics from fine-grid responses, by linear interpolation."""
+    peak = np.abs(yd).max()
+    return {
+        "settling_time": last_exit(t, yr, 1.0, band),
+        "overshoot": max(0.0, yr.max() - 1.0) * 100,
+        "rise_time": crossing(t, yr, 0.9) - crossing(t, yr, 0.1),
+        "iae": np.trapezoid(np.abs(1 - yr), t),
+        "load_iae": np.trapezoid(np.abs(yd), t),
+        "load_peak": peak,
+        "load_recovery_time": last_exit(t, yd, 0.0, band * peak),
+    }
+
+
+def _delayed(v, k, theta, lag):
+    """v(t_k + θh - delay), linear between samples; rest before the step."""
+    j = k - lag
+    if j < 0:
+        return 0.0
+    return v[j] + theta * (v[j + 1] - v[j]) if theta else v[j]
+
+
+def rk4_delay(plant, kp, ki, horizon, per_delay=200):
+    """Load and reference responses of the PI loop by RK4 on a grid dividing
+    the delay, the delayed input linearly interpolated from its history."""
+    a, b, c, _ = control.ssdata(control.tf2ss(plant.num, plant.den))
+    b, c = b.ravel(), c.ravel()
+    h = plant.delay / per_delay
+    n = int(round(horizon / h))
+    out = {}
+    for name, (r, d) in {"reference": (1.0, 0.0), "load": (0.0, 1.0)}.items():
+        x, z = np.zeros(len(b)), 0.0
+        v = np.zeros(n + 1)  # the controller output plus the load, at t_k
+        y = np.zeros(n + 1)
+        for k in range(n + 1):
+            y[k] = c @ x
+            v[k] = kp * (r - y[k]) + ki * z + d
+            if k == n:
+                break
+            w0, wm, w1 = (_delayed(v, k, th, per_delay) for th in (0.0, 0.5, 1.0))
+            k1 = a @ x + b * w0
+            k2 = a @ (x + h / 2 * k1) + b * wm
+            k3 = a @ (x + h / 2 * k2) + b * wm
+            k4 = a @ (x + h * k3) + b * w1
+            # z' = r - y(t): y at the RK4 stages.
+            l1, l2, l3, l4 = (r - c @ s for s in (x, x + h / 2 * k1, x + h / 2 * k2, x + h * k3))
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            z = z + h / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
+        out[name] = y
+    return np.arange(n + 1) * h, out["reference"], out["load"]
+
+
+def control_loop(plant, kp, ki, horizon, n=200_001):
+    """Exact responses of a delay-free loop by python-control."""
+    g = control.tf(plant.num, plant.den)
+    c = control.tf([kp, ki], [1, 0])
+    t = np.linspace(0, horizon, n)
+    yr = control.step_response(control.feedback(c * g, 1), t).outputs
+    yd = control.step_response(control.feedback(g, c), t).outputs
+    return t, np.squeeze(yr), np.squeeze(yd)
+
+
+def check(got, want, rtol):
+    for name, w in want.items():
+        assert got[name] == pytest.approx(w, rel=rtol, abs=rtol), name
+
+
+RATIONAL = {
+    "lag3": (hinfpi.Plant([1.0], np.poly([-1.0, -0.5, -2.0])), [(0.8, 0.3), (1.5, 0.6)]),
+    "nmp": (hinfpi.Plant([-1.0, 1.0], np.poly([-1.0, -2.0, -3.0])), [(1.0, 0.8), (2.0, 1.5)]),
+    "integrating": (hinfpi.Plant([1.0], [1.0, 1.0, 0.0]), [(0.5, 0.05), (0.3, 0.02)]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RATIONAL))
+def test_delay_free_loops_match_python_control(name):
+    plant, pairs = RATIONAL[name]
+    horizon = 120.0 if name != "integrating" else 600.0
+    kp, ki = np.array(pairs).T
+    got = measure_pairs(plant, kp, ki, t=horizon)
+    for k, (p, i) in enumerate(pairs):
+        want = measures(*control_loop(plant, p, i, horizon))
+        check({n: got[n][k] for n in want}, want, 2e-4)
+
+
+DELAY = {
+    "cstr": (CSTR, [(0.6, 0.04), (1.0, 0.06), (0.3, 0.02)], 400.0),
+    "fopdt": (hinfpi.Plant.fopdt(1.0, 2.0, 1.0), [(0.5, 0.3), (1.2, 0.5)], 60.0),
+    "dead_time_dominant": (hinfpi.Plant.fopdt(1.0, 1.0, 5.0), [(0.2, 0.15)], 150.0),
+    "sopdt_fast_lag": (hinfpi.Plant([20.0], np.poly([-1.0, -20.0]), 1.0), [(0.4, 0.3)], 60.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(DELAY))
+def test_delay_loops_match_a_fine_rk4(name):
+    plant, pairs, horizon = DELAY[name]
+    kp, ki = np.array(pairs).T
+    got = measure_pairs(plant, kp, ki, t=horizon)
+    assert got["stable"].all()
+    for k, (p, i) in enumerate(pairs):
+        want = measures(*rk4_delay(plant, p, i, horizon))
+        check({n: got[n][k] for n in want}, want, 5e-4)
+
+
+@pytest.mark.parametrize("kp,ki", [(0.6, 0.04), (0.9, 0.07), (0.25, 0.01)])
+def test_maps_agree_with_step_response(kp, ki):
+    # The default horizons are the same: each controller's own.
+    ts = hinfpi.time_sweep(CSTR, [kp], [ki])
+    ref = hinfpi.step_response(CSTR, kp, ki)
+    load = hinfpi.step_response(CSTR, kp, ki, input="load")
+    assert ts.horizon[0, 0] == pytest.approx(ref.t[-1], rel=1e-2)
+    assert ts.settling_time[0, 0] == pytest.approx(ref.settling_time, rel=1e-4)
+    assert ts.overshoot[0, 0] == pytest.approx(ref.overshoot, abs=1e-3)
+    assert ts.rise_time[0, 0] == pytest.approx(ref.rise_time, rel=1e-4)
+    assert ts.load_peak[0, 0] == pytest.approx(load.peak, rel=1e-5)
+    assert ts.load_recovery_time[0, 0] == pytest.approx(load.recovery_time, rel=1e-4)
+    assert ts.load_iae[0, 0] == pytest.approx(load.iae, rel=1e-3)
+
+
+def test_stability_matches_contains_and_unstable_loops_never_settle():
+    kp, ki = np.linspace(-1.0, 3.0, 21), np.linspace(0.0, 0.3, 16)
+    ts = hinfpi.time_sweep(CSTR, kp, ki, t=300.0)
+    gp, gi = np.meshgrid(kp, ki)
+    pi = gi != 0
+    np.testing.assert_array_equal(ts.stable[pi], hinfpi.contains(CSTR, gp[pi], gi[pi]))
+    assert ts.stable.any() and not ts.stable.all()
+    bad = ~ts.stable
+    assert np.all(np.isinf(ts.settling_time[bad])) and np.all(np.isinf(ts.load_iae[bad]))
+    assert np.all(ts.horizon[bad] == 0) and np.all(np.isnan(ts.step[bad]))
+    good = ts.stable & pi
+    assert np.all(np.isfinite(ts.load_iae[good]))
+    # ki = 0: P control leaves offsets, so the IAEs are infinite but the loop
+    # settles, except at kp = 0 (nothing to settle to).
+    p_row = ts.stable[0]
+    assert p_row.any() and np.all(np.isinf(ts.iae[0][p_row]))
+    assert np.isinf(ts.settling_time[0][kp == 0]).all()
+    assert np.all(np.isfinite(ts.settling_time[0][p_row & (kp > 0)]))
+
+
+def test_a_point_inside_a_shuffled_array_is_the_point_alone():
+    rng = np.random.default_rng(3)
+    kp, ki = rng.uniform(0.1, 1.2, 40), rng.uniform(0.005, 0.09, 40)
+    together = measure_pairs(CSTR, kp, ki)
+    perm = rng.permutation(40)
+    shuffled = measure_pairs(CSTR, kp[perm], ki[perm])
+    for name, a in together.items():
+        np.testing.assert_array_equal(shuffled[name], a[perm])
+    alone = measure_pairs(CSTR, kp[:1], ki[:1])
+    for name, a in together.items():
+        np.testing.assert_array_equal(alone[name], a[:1])
+
+
+def test_meets_and_json():
+    ts = hinfpi.time_sweep(CSTR, np.linspace(0.2, 1.0, 5), np.linspace(0.01, 0.08, 4))
+    ok = ts.meets(90.0, overshoot=10.0)
+    np.testing.assert_array_equal(
+        ok, ts.stable & (ts.settling_time <= 90.0) & (ts.overshoot <= 10.0)
+    )
+    import json
+
+    data = json.loads(ts.to_json(), parse_constant=lambda c: pytest.fail(c))
+    assert np.array(data["settling_time"], dtype=float).shape == (4, 5)
+
+
+def test_bad_arguments():
+    with pytest.raises(ArgumentError, match="^kp: "):
+        hinfpi.time_sweep(CSTR, [1.0, 0.5], [0.1])
+    with pytest.raises(ArgumentError, match="^ki: "):
+        hinfpi.time_sweep(CSTR, [1.0], [np.nan])
+    with pytest.raises(ArgumentError, match="^band: "):
+        hinfpi.time_sweep(CSTR, [1.0], [0.1], band=0.0)
+    with pytest.raises(ArgumentError, match="^t: "):
+        hinfpi.time_sweep(CSTR, [1.0], [0.1], t=-5.0)
+    with pytest.raises(ArgumentError, match="^steps: "):
+        hinfpi.time_sweep(CSTR, [1.0], [0.1], steps=1)
+    with pytest.raises(ArgumentTypeError, match="^steps: "):
+        hinfpi.time_sweep(CSTR, [1.0], [0.1], steps=2.5)
+    with pytest.raises(ArgumentTypeError, match="^kp: "):
+        hinfpi.time_sweep(CSTR, ["a"], [0.1])
