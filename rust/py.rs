@@ -312,7 +312,7 @@ fn step_response<'py>(
 /// overshoot, rise_time, iae, load_iae, load_peak, load_recovery_time,
 /// horizon, step (float arrays) and stable (bool).
 #[pyfunction]
-#[pyo3(signature = (num, den, delay, kp, ki, band, horizon, steps))]
+#[pyo3(signature = (num, den, delay, kp, ki, band, horizon, steps, cap))]
 #[allow(clippy::too_many_arguments)]
 fn time_sweep<'py>(
     py: Python<'py>,
@@ -324,6 +324,7 @@ fn time_sweep<'py>(
     band: f64,
     horizon: Option<f64>,
     steps: usize,
+    cap: Option<f64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let p = plant(py, &num, &den, delay)?;
     let (kp, ki) = (slice(&kp, "kp")?, slice(&ki, "ki")?);
@@ -331,6 +332,7 @@ fn time_sweep<'py>(
         band,
         horizon,
         steps,
+        cap,
     };
     let m = run(py, || timesweep::time_sweep(&p, kp, ki, timing))?;
     let column =

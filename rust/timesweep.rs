@@ -67,8 +67,10 @@ pub struct Timing {
     /// `delay + ln(50/band)/|abscissa|`, the time its slowest mode takes
     /// to fall to band/50.
     pub horizon: Option<f64>,
-    /// Steps over the shortest horizon; the step is then shared by all.
+    /// Steps over each horizon, at least.
     pub steps: usize,
+    /// The longest own horizon simulated (None: no bound but MAX_STEPS).
+    pub cap: Option<f64>,
 }
 
 /// A cubic on [t0, t0 + h] from end values and end slopes.
@@ -92,11 +94,11 @@ impl Seg {
             - s1 * theta * theta * e
     }
 
-    /// The time where |y - f| falls to `lim` (it is above at t0, not at t0 +
-    /// h), or where y - level changes sign: bisection on the cubic, to rounding.
-    fn crossing(&self, g: impl Fn(f64) -> f64) -> f64 {
-        let (mut lo, mut hi) = (0.0, 1.0);
-        let positive = g(self.y0) > 0.0;
+    /// The time in (θ0·h, h) after t0 where g(y) changes sign (it has one
+    /// sign at θ0, the other at the end): bisection on the cubic, to rounding.
+    fn crossing(&self, theta0: f64, g: impl Fn(f64) -> f64) -> f64 {
+        let (mut lo, mut hi) = (theta0, 1.0);
+        let positive = g(self.at(theta0)) > 0.0;
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
             if (g(self.at(mid)) > 0.0) == positive {
@@ -127,17 +129,21 @@ impl Seg {
         }
     }
 
-    /// Largest value of the cubic on the step (ends and interior extremum).
-    fn max(&self) -> f64 {
+    /// Largest value of the cubic on the step, and where (θ).
+    fn argmax(&self) -> (f64, f64) {
         let (s0, s1) = (self.h * self.d0, self.h * self.d1);
         // p'(θ) = a θ² + b θ + c.
         let a = 6.0 * (self.y0 - self.y1) + 3.0 * (s0 + s1);
         let b = -6.0 * (self.y0 - self.y1) - 4.0 * s0 - 2.0 * s1;
         let c = s0;
-        let mut best = self.y0.max(self.y1);
+        let mut best = if self.y0 >= self.y1 {
+            (0.0, self.y0)
+        } else {
+            (1.0, self.y1)
+        };
         let mut try_at = |th: f64| {
-            if th > 0.0 && th < 1.0 {
-                best = best.max(self.at(th));
+            if th > 0.0 && th < 1.0 && self.at(th) > best.1 {
+                best = (th, self.at(th));
             }
         };
         if a.abs() < 1e-300 {
@@ -153,6 +159,10 @@ impl Seg {
             }
         }
         best
+    }
+
+    fn max(&self) -> f64 {
+        self.argmax().1
     }
 
     /// ∫|y| over the step: exact for the cubic without a sign change
@@ -239,7 +249,9 @@ struct Tracker {
     peak: f64,
     hi: Extreme,
     lo: Extreme,
-    out_seg: Option<Seg>,
+    /// The step of the last exit from the band, and where in it the
+    /// signal was last out (0, or an extremum between in-band samples).
+    out_seg: Option<(Seg, f64)>,
     out_at_end: bool,
     abs_err: f64,
     rise: [f64; 2],
@@ -284,8 +296,21 @@ impl Tracker {
         self.peak = self.peak.max(s.y1.abs());
         let lim = self.limit();
         let out1 = (s.y1 - fin).abs() > lim;
-        if !out1 && self.out_at_end {
-            self.out_seg = Some(*s);
+        if !out1 {
+            if self.out_at_end {
+                self.out_seg = Some((*s, 0.0));
+            } else if s.d0 * s.d1 < 0.0 {
+                // Both samples in the band: a peak between them may not be.
+                let dev = s.shifted(fin);
+                let (theta, v) = if s.d0 > 0.0 {
+                    dev.argmax()
+                } else {
+                    dev.negated().argmax()
+                };
+                if v > lim {
+                    self.out_seg = Some((*s, theta));
+                }
+            }
         }
         self.out_at_end = out1;
         self.abs_err += s.shifted(fin).abs_integral();
@@ -296,7 +321,7 @@ impl Tracker {
                         *r = if s.y0 >= level {
                             s.t0
                         } else {
-                            s.crossing(|y| y - level)
+                            s.crossing(0.0, |y| y - level)
                         };
                     }
                 }
@@ -314,7 +339,7 @@ impl Tracker {
         let fin = self.fin;
         match self.out_seg {
             None => 0.0,
-            Some(s) => s.crossing(|y| (y - fin).abs() - lim),
+            Some((s, theta)) => s.crossing(theta, |y| (y - fin).abs() - lim),
         }
     }
 
@@ -659,6 +684,7 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
         band,
         horizon,
         steps,
+        cap,
     } = timing;
     if !(band > 0.0 && band < 1.0) {
         return Err(Error::argument(
@@ -666,12 +692,14 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
             format!("must lie in (0, 1), got {band}"),
         ));
     }
-    if let Some(t) = horizon {
-        if !(t.is_finite() && t > 0.0) {
-            return Err(Error::argument(
-                "t",
-                format!("the horizon must be finite and > 0, got {t}"),
-            ));
+    for (name, value) in [("t", horizon), ("max_horizon", cap)] {
+        if let Some(t) = value {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(Error::argument(
+                    name,
+                    format!("the horizon must be finite and > 0, got {t}"),
+                ));
+            }
         }
     }
     if !(2..=MAX_STEPS).contains(&steps) {
@@ -690,7 +718,7 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
     let rule = (50.0 / band).ln();
     let own = |a: f64| {
         if a < 0.0 {
-            plant.delay() + rule / -a
+            (plant.delay() + rule / -a).min(cap.unwrap_or(f64::INFINITY))
         } else {
             f64::INFINITY
         }
@@ -711,7 +739,7 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
         }
         let span = horizon.unwrap_or_else(|| match own(a) {
             t if t.is_finite() => t,
-            _ => longest,
+            _ => cap.unwrap_or(longest),
         });
         if span == 0.0 {
             failed = true;
@@ -757,6 +785,7 @@ mod tests {
             band: 0.02,
             horizon,
             steps,
+            cap: None,
         }
     }
 
@@ -863,6 +892,29 @@ mod tests {
     }
 
     #[test]
+    fn a_peak_between_in_band_samples_is_an_exit() {
+        // Samples at 1.01 (in the 2 % band around 1) with slopes ±1 over a
+        // unit step: the cubic peaks at 1.26 in between, then falls back.
+        let mut t = Tracker::new(1.0, Some(0.02), 0.02);
+        let seg = |k: usize, y0: f64, d0: f64, y1: f64, d1: f64| Seg {
+            t0: (k - 1) as f64,
+            h: 1.0,
+            y0,
+            d0,
+            y1,
+            d1,
+        };
+        t.step(1, &seg(1, 0.0, 0.0, 1.01, 0.0), None, false);
+        t.step(2, &seg(2, 1.01, 1.0, 1.01, -1.0), None, false);
+        t.step(3, &seg(3, 1.01, 0.0, 1.0, 0.0), None, false);
+        // y(θ) - 1 = 0.01 + θ(1 - θ)... on (0.5, 1): y = 1.02 near θ = 0.96.
+        let exit = t.last_exit();
+        let s = seg(2, 1.01, 1.0, 1.01, -1.0);
+        assert!(exit > 1.5 && exit < 2.0, "{exit}");
+        assert!((s.at(exit - 1.0) - 1.02).abs() < 1e-12);
+    }
+
+    #[test]
     fn bad_timing_is_refused() {
         let p = Plant::new(&[1.0], &[1.0, 1.0], 0.5).unwrap();
         assert!(time_sweep(&p, &[1.0], &[1.0], timing(Some(f64::NAN), 100)).is_err());
@@ -871,6 +923,7 @@ mod tests {
             band: 1.5,
             horizon: None,
             steps: 100,
+            cap: None,
         };
         assert!(time_sweep(&p, &[1.0], &[1.0], bad).is_err());
         assert!(time_sweep(&p, &[1.0, 2.0], &[1.0], timing(None, 100)).is_err());

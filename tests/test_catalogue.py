@@ -51,20 +51,41 @@ def test_candidate_metrics_are_the_functions(cstr_catalogue):
 
 def test_best_is_least_j_with_documented_ties(cstr_catalogue):
     cat = cstr_catalogue
-    assert cat.best.J == min(c.J for c in cat.candidates)
-    # Tie C2 and C4 at the least J: the larger ki (C4) wins.
+    assert cat.best.J == min(c.J for c in cat.meeting)
+    # Tie C3 and C5 (both meet Ts) at the least J: the larger ki (C5) wins.
+    cands = list(cat.candidates)
+    assert cands[2].meets and cands[4].meets
+    cands[2] = dataclasses.replace(cands[2], J=1.0)
+    cands[4] = dataclasses.replace(cands[4], J=1.0 + 1e-12)
+    tied = dataclasses.replace(cat, candidates=tuple(cands))
+    assert cands[4].ki > cands[2].ki and tied.best.name == "C5"
+
+
+def test_best_meets_the_measured_settling_time(cstr_catalogue):
+    cat = cstr_catalogue
+    # The flags are the measured responses against the target.
+    for c in cat.everything:
+        assert c.meets_settling_time == (c.reference.settling_time <= 90.0)
+        assert c.meets_overshoot is None
+    # The seed's C2, C4 and C6 settle in 92-96 s: they miss 90 s.
+    assert [c.name for c in cat.meeting] == ["C1", "C3", "C5"]
+    # A candidate that misses is never best while one meets, however low its J.
     cands = list(cat.candidates)
     cands[1] = dataclasses.replace(cands[1], J=1.0)
-    cands[3] = dataclasses.replace(cands[3], J=1.0 + 1e-12)
-    tied = dataclasses.replace(cat, candidates=tuple(cands))
-    assert cands[3].ki > cands[1].ki and tied.best.name == "C4"
+    assert dataclasses.replace(cat, candidates=tuple(cands)).best.name == "C1"
+    # None meets: the least J of all, said so.
+    missing = [dataclasses.replace(c, meets_settling_time=False) for c in cands]
+    none = dataclasses.replace(cat, candidates=tuple(missing))
+    assert none.best.name == "C2" and not none.best_meets and none.meeting == ()
 
 
-def test_optimum_is_the_extra_candidate(cstr_catalogue):
+def test_optimum_is_the_measured_constrained_optimum(cstr_catalogue):
     o = cstr_catalogue.optimum
-    ref = hinfpi.optimize(cstr_catalogue.plant, sigma=cstr_catalogue.sigma)
+    ref = hinfpi.optimize(cstr_catalogue.plant, settling_time=90.0)
     assert o.name == "opt" and (o.kp, o.ki) == (ref.kp, ref.ki)
-    assert o.J <= cstr_catalogue.best.J
+    assert o.meets_settling_time and o.reference.settling_time <= 90.0
+    # Better than every candidate that meets Ts (the issue: about 1.27 < C1's 1.288).
+    assert o.J < cstr_catalogue.best.J
     assert o not in cstr_catalogue.candidates
 
 
@@ -104,7 +125,8 @@ def test_exports(cstr_catalogue):
     [
         ({"settling_time": 90, "sigma": 0.1}, ArgumentError, "settling_time"),
         ({"settling_time": -1}, ArgumentError, "settling_time"),
-        ({"settling_time": 1.0}, ArgumentError, "sigma"),
+        ({"settling_time": 8.0}, ArgumentError, "sigma"),
+        ({"settling_time": 1.0}, ArgumentError, "exceed the delay"),
         ({"placement": "middle"}, ArgumentError, "placement"),
         ({"placement": [(1.0,)]}, ArgumentTypeError, "placement"),
         ({"n": 0}, ArgumentError, "n"),

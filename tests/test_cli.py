@@ -83,7 +83,7 @@ def test_report_is_self_contained(report):
         assert not ref.startswith(("http:", "https:", "//")), ref
         assert (out / ref).is_file(), ref
     assert page.count("<svg") == 5  # every figure embedded
-    assert "whole region" in page
+    assert "among all stabilising PI controllers whose simulated response settles" in page
     ids = re.findall(r'\bid="([^"]+)"', page)
     assert len(ids) == len(set(ids))  # the inline SVGs do not clash
     assert "Recommended" in page and "C1" in page
@@ -100,7 +100,8 @@ def test_report_is_self_contained(report):
         (["design", "--example", "cstr", "--delay-model", "bessel:3"], "--delay-model"),
         (["design", "--example", "cstr", "--delay-model", "pade:0"], "order"),
         (["design", "--example", "cstr", "--n", "0"], "--n"),
-        (["design", "--example", "cstr", "--settling-time", "1"], "sigma"),
+        (["design", "--example", "cstr", "--settling-time", "8"], "sigma"),
+        (["design", "--example", "cstr", "--settling-time", "1"], "exceed the delay"),
         (["design", "--example", "cstr", "--placement", "middle"], "--placement"),
     ],
 )

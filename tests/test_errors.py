@@ -170,7 +170,8 @@ def test_sigma_bound_follows_the_delay_and_the_plant_scale():
         assert specification(plant, None, 0.99 * limit)[0] == 0.99 * limit
         with pytest.raises(ArgumentError, match="^sigma: "):
             specification(plant, None, 1.01 * limit)
-        ts = np.log(50) / limit
+        # A settling time gives such a sigma, and exceeds the delay.
+        ts = max(np.log(50) / limit, plant.delay)
         assert specification(plant, 1.01 * ts, None)[1] == 1.01 * ts
         with pytest.raises(ArgumentError, match="^settling_time: "):
             specification(plant, 0.99 * ts, None)

@@ -92,6 +92,7 @@ def time_sweep(
     band: float,
     horizon: float | None,
     steps: int,
+    cap: float | None,
 ) -> tuple[
     NDArray[np.float64],
     NDArray[np.float64],

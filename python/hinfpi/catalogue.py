@@ -16,7 +16,7 @@ import shapely
 from ._arrays import integer, real_number
 from ._json import dumps
 from .criterion import _check_w1, _plant_frequencies, sensitivity_peak
-from .errors import ArgumentError, ArgumentTypeError
+from .errors import ArgumentError, ArgumentTypeError, SpecificationError
 from .margins import Margins, margins
 from .plant import Plant
 from .region import Region, _check_plant, region
@@ -107,6 +107,11 @@ def specification(
     limit, why = _sigma_limit(plant)
     if settling_time is not None:
         sig, target, rule = settling_sigma(settling_time), float(settling_time), SETTLING_RULE
+        if not target > plant.delay:
+            # The output cannot move before the delay: nothing settles by then.
+            raise ArgumentError(
+                f"settling_time: must exceed the delay {plant.delay:.4g}, got {target:.4g}"
+            )
         if sig > limit:
             raise ArgumentError(
                 f"settling_time: must be >= {settling_sigma(limit):.4g} for this plant "
@@ -149,6 +154,11 @@ class Candidate:
         ``-abscissa``: the slowest closed-loop mode decays like ``exp(-decay t)``.
     margins : Margins
     reference, load : StepResponse
+    meets_settling_time : bool or None
+        Whether the measured reference step settles within the target
+        (``reference.settling_time <= Ts``); None without a target.
+    meets_overshoot : bool or None
+        Whether its measured overshoot is within the bound; None without one.
     """
 
     name: str
@@ -161,6 +171,13 @@ class Candidate:
     margins: Margins
     reference: StepResponse
     load: StepResponse
+    meets_settling_time: bool | None = None
+    meets_overshoot: bool | None = None
+
+    @property
+    def meets(self) -> bool:
+        """Meets every measured bound given (True when none is)."""
+        return self.meets_settling_time is not False and self.meets_overshoot is not False
 
     def record(self, target: float | None) -> dict[str, Any]:
         """A flat row for tables: gains, J, margins and response metrics."""
@@ -185,6 +202,8 @@ class Candidate:
             "decay": num(self.decay),
             "target_settling_time": target,
             "settling_time": num(self.reference.settling_time),
+            "meets_settling_time": self.meets_settling_time,
+            "meets_overshoot": self.meets_overshoot,
             "overshoot_pct": num(self.reference.overshoot),
             "rise_time": num(self.reference.rise_time),
             "load_iae": num(self.load.iae),
@@ -213,8 +232,14 @@ class Catalogue:
     region : Region
     candidates : tuple of Candidate
     optimum : Candidate or None
-        The least J over the whole region (:func:`hinfpi.optimize`), named
-        "opt"; ``best`` stays the best of C1…Cn, as in the seed.
+        "opt": with a settling time (or an overshoot bound), the least J over
+        every stabilising PI whose *measured* response meets it
+        (:func:`hinfpi.optimize`); otherwise the least J over the region.
+    overshoot : float or None
+        The bound on the measured overshoot in %, when given.
+    optimum_note : str
+        Why there is no "opt" when there is none (no PI meets the
+        specification), else empty.
     """
 
     plant: Plant
@@ -227,6 +252,13 @@ class Catalogue:
     region: Region
     candidates: tuple[Candidate, ...]
     optimum: Candidate | None = None
+    overshoot: float | None = None
+    optimum_note: str = ""
+
+    @property
+    def meeting(self) -> tuple[Candidate, ...]:
+        """The candidates C1…Cn whose measured responses meet the specification."""
+        return tuple(c for c in self.candidates if c.meets)
 
     @property
     def everything(self) -> tuple[Candidate, ...]:
@@ -235,13 +267,21 @@ class Catalogue:
 
     @property
     def best(self) -> Candidate:
-        """The candidate of least J, as in the seed. Ties (J within a relative
+        """The candidate of least J among C1…Cn that meet the specification as
+        measured (:attr:`meeting`); if none does, the least J of all, as in
+        the seed (then :attr:`best_meets` is False). Ties (J within a relative
         1e-9) go to the larger ki, the better load rejection, then to the
         smaller kp."""
-        finite = [c for c in self.candidates if math.isfinite(c.J)] or list(self.candidates)
+        pool = list(self.meeting) or list(self.candidates)
+        finite = [c for c in pool if math.isfinite(c.J)] or pool
         j_min = min(c.J for c in finite)
         tied = [c for c in finite if c.J <= j_min * (1 + 1e-9)]
         return max(tied, key=lambda c: (c.ki, -c.kp))
+
+    @property
+    def best_meets(self) -> bool:
+        """Whether :attr:`best` meets the specification as measured."""
+        return self.best.meets
 
     def to_records(self) -> list[dict[str, Any]]:
         """One row per candidate, then the optimum's."""
@@ -253,12 +293,16 @@ class Catalogue:
             "sigma": self.sigma,
             "zeta": self.zeta,
             "settling_time": self.settling_time,
+            "overshoot": self.overshoot,
             "rule": self.rule,
             "w1": None if math.isinf(self.w1) else self.w1,
             "placement": self.placement,
             "region_bounds": None if self.region.bounds is None else list(self.region.bounds),
             "best": self.best.name,
+            "best_meets": self.best_meets,
+            "meeting": [c.name for c in self.meeting],
             "optimum": None if self.optimum is None else self.optimum.name,
+            "optimum_note": self.optimum_note,
             "candidates": self.to_records(),
         }
 
@@ -305,10 +349,19 @@ def _interior_points(reg: Region, n: int) -> list[tuple[float, float, None]]:
 
 
 def _evaluate(
-    plant: Plant, name: str, kp: float, ki: float, s: complex | None, w1: float, horizon: float
+    plant: Plant,
+    name: str,
+    kp: float,
+    ki: float,
+    s: complex | None,
+    w1: float,
+    horizon: float,
+    bounds: tuple[float | None, float | None],
 ) -> Candidate:
     j, wj = sensitivity_peak(plant, kp, ki, w1=w1)
     t = np.linspace(0.0, horizon, 1500)
+    reference = step_response(plant, kp, ki, t, input="reference")
+    target, overshoot = bounds
     return Candidate(
         name=name,
         kp=kp,
@@ -318,8 +371,10 @@ def _evaluate(
         w_J=float(wj),
         decay=-float(abscissa(plant, kp, ki)),
         margins=margins(plant, kp, ki),
-        reference=step_response(plant, kp, ki, t, input="reference"),
+        reference=reference,
         load=step_response(plant, kp, ki, t, input="load"),
+        meets_settling_time=None if target is None else bool(reference.settling_time <= target),
+        meets_overshoot=None if overshoot is None else bool(reference.overshoot <= overshoot),
     )
 
 
@@ -328,6 +383,7 @@ def catalogue(
     *,
     settling_time: float | None = None,
     sigma: float | None = None,
+    overshoot: float | None = None,
     zeta: float | None = None,
     n: int = 6,
     w1: float = math.inf,
@@ -346,7 +402,11 @@ def catalogue(
         sigma = 0, plain stability with a margin: sigma is
         :data:`STABILITY_MARGIN` times the fastest decay any PI reaches (see
         ``specification``: at sigma = 0 itself the boundary candidates would
-        not decay, and the least J would be the zero controller).
+        not decay, and the least J would be the zero controller). The seed's
+        C1…Cn lie in that sigma region; "meets Ts" is always measured on
+        the simulated response, and "opt" is the least J that meets it so.
+    overshoot : float, optional
+        A bound on the measured overshoot of the reference step, in %.
     zeta : float, optional
         Minimum damping: a sector as well (rational loops).
     n : int
@@ -360,8 +420,10 @@ def catalogue(
         seed's choice). ``"interior"``: along the region's mid-line (see
         ``_interior_points``). Or explicit pairs.
     optimum : bool, default True
-        Also find the least J over the whole region and add it as the marked
-        extra candidate "opt".
+        Also add the marked extra candidate "opt": the least J over every
+        stabilising PI whose measured response meets the settling time and
+        overshoot asked for (:func:`hinfpi.optimize`); without either, the
+        least J over the sigma region.
     progress : callable, optional
         Called as ``progress(done, total)`` after each candidate.
 
@@ -384,6 +446,8 @@ def catalogue(
             f"progress: must be callable as progress(done, total), got {type(progress).__name__}"
         )
     sig, target, rule = specification(plant, settling_time, sigma, design=True)
+    if overshoot is not None:
+        overshoot = real_number(overshoot, "overshoot", minimum=0.0)
     w1 = _check_w1(w1, plant)
     reg = region(plant, sig, zeta=zeta)
     if isinstance(placement, str):
@@ -412,15 +476,32 @@ def catalogue(
     if target is not None:
         horizon = max(horizon, 1.5 * target)
     jobs = [(f"C{k + 1}", kp, ki, s) for k, (kp, ki, s) in enumerate(pts)]
+    note = ""
+    with_opt = False
     if optimum and not reg.empty:
         from .optimize import optimize
 
-        opt = optimize(plant, sigma=sig, zeta=zeta, w1=w1)
-        jobs.append(("opt", opt.kp, opt.ki, None))
+        measured = target is not None or overshoot is not None
+        try:
+            opt = optimize(
+                plant,
+                settling_time=target,
+                overshoot=overshoot,
+                sigma=None if measured else sig,
+                zeta=zeta,
+                w1=w1,
+            )
+        except SpecificationError as exc:
+            note = str(exc)
+        else:
+            jobs.append(("opt", opt.kp, opt.ki, None))
+            with_opt = True
     done = []
     for name, kp, ki, s in jobs:
-        done.append(_evaluate(plant, name, kp, ki, s, w1, horizon))
+        done.append(_evaluate(plant, name, kp, ki, s, w1, horizon, (target, overshoot)))
         if progress is not None:
             progress(len(done), len(jobs))
-    best_of_region = done.pop() if optimum and not reg.empty else None
-    return Catalogue(plant, sig, zeta, target, rule, w1, kind, reg, tuple(done), best_of_region)
+    best_of_all = done.pop() if with_opt else None
+    return Catalogue(
+        plant, sig, zeta, target, rule, w1, kind, reg, tuple(done), best_of_all, overshoot, note
+    )

@@ -18,6 +18,7 @@ from .catalogue import (
     MAX_CANDIDATES,
     SETTLING_RULE,
     STABILITY_MARGIN,
+    Catalogue,
     catalogue,
     specification,
 )
@@ -106,6 +107,12 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _add_plant(d)
+    d.add_argument(
+        "--overshoot",
+        type=float,
+        metavar="PCT",
+        help="bound on the measured overshoot of the reference step, in %%",
+    )
     d.add_argument("--n", type=int, default=6, help="number of candidates (default 6)")
     d.add_argument(
         "--w1", type=float, default=math.inf, help="upper edge of J's band (default inf)"
@@ -200,12 +207,24 @@ def _n(parser: argparse.ArgumentParser, n: int) -> None:
         parser.error(f"--n: must be an integer in [1, {MAX_CANDIDATES}], got {n}")
 
 
+def _spec_text(cat: Catalogue) -> str:
+    """The measured specification in words."""
+    parts = []
+    if cat.settling_time is not None:
+        parts.append(f"settling time <= {cat.settling_time:.4g}")
+    if cat.overshoot is not None:
+        parts.append(f"overshoot <= {cat.overshoot:.4g} %")
+    return " and ".join(parts) + ", measured on the simulated reference step"
+
+
 def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .report import write_report
 
     _n(parser, args.n)
+    if args.overshoot is not None and not args.overshoot >= 0:
+        parser.error(f"--overshoot: must be >= 0 (%), got {args.overshoot}")
     plant = _plant(parser, args)
     _sigma(args, plant)
     _check_w1(args.w1, plant)
@@ -221,6 +240,7 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         plant,
         settling_time=args.settling_time,
         sigma=args.sigma,
+        overshoot=args.overshoot,
         zeta=args.zeta,
         n=args.n,
         w1=args.w1,
@@ -233,15 +253,26 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     print(f"plant   {plant}")
     rule = cat.rule.split(":")[0]
     print(f"spec    sigma = {cat.sigma:.5g} ({rule})")
-    print(f"{'':4}{'kp':>10}{'ki':>10}{'J':>9}{'Ms':>7}{'PM':>7}{'Ts meas':>9}{'overshoot':>10}")
-    for rec in cat.to_records():
+    measured = cat.settling_time is not None or cat.overshoot is not None
+    print(
+        f"{'':4}{'kp':>10}{'ki':>10}{'J':>9}{'Ms':>7}{'PM':>7}{'Ts meas':>9}{'overshoot':>10}"
+        + ("  meets" if measured else "")
+    )
+    for c, rec in zip(cat.everything, cat.to_records(), strict=True):
         ts = rec["settling_time"]
         print(
             f"{rec['name']:<4}{rec['kp']:>10.4g}{rec['ki']:>10.4g}{rec['J']:>9.4f}"
             f"{rec['Ms']:>7.3f}{rec['phase_margin_deg']:>7.1f}"
             f"{(f'{ts:.4g}' if ts is not None else 'inf'):>9}{rec['overshoot_pct']:>9.2f}%"
+            + (("  yes" if c.meets else "  NO") if measured else "")
         )
     best = cat.best
+    if measured:
+        print(f"meets   {len(cat.meeting)} of {len(cat.candidates)} candidates ({_spec_text(cat)})")
+        if not cat.best_meets:
+            print("        none meets it: best is the least J of all")
+    if cat.optimum_note:
+        print(f"opt     {cat.optimum_note}")
     print(f"best    {best.name}: kp = {best.kp:.6g}, ki = {best.ki:.6g}, J = {best.J:.6g}")
     print(f"report  {files['report.html']}")
     return 0

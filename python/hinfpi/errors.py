@@ -12,6 +12,7 @@ __all__ = [
     "ArgumentTypeError",
     "PlantError",
     "ShapeError",
+    "SpecificationError",
     "InternalError",
     "UncertifiedWarning",
 ]
@@ -35,6 +36,26 @@ class PlantError(ArgumentError):
 
 class ShapeError(ArgumentError):
     """Array arguments have shapes that do not fit together."""
+
+
+class SpecificationError(ArgumentError):
+    """No controller meets the measured specification.
+
+    Attributes
+    ----------
+    fastest : float
+        The least measured settling time found over the search (``inf`` if
+        no controller was stable there).
+    kp, ki : float
+        The controller that reaches it.
+    """
+
+    def __init__(self, message: str, fastest: float, kp: float, ki: float) -> None:
+        super().__init__(message)
+        self.fastest, self.kp, self.ki = fastest, kp, ki
+
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        return (type(self), (str(self), self.fastest, self.kp, self.ki))
 
 
 class InternalError(HinfpiError, RuntimeError):

@@ -14,12 +14,14 @@ from numpy.typing import NDArray
 from ._arrays import integer, real_number
 from ._json import dumps
 from .catalogue import specification
+from .constrained import Spec, measured_optimum
 from .criterion import _check_w1, frequency_grid, sensitivity_peak
 from .errors import ArgumentError, UncertifiedWarning
 from .plant import Plant
 from .region import _check_plant, _check_spec, contains, region
+from .responses import step_response
 from .roots import abscissa
-from .sweep import sweep
+from .sweep import local_minima, sweep
 
 __all__ = ["Optimum", "optimize", "MaxKi", "max_ki", "iso_j"]
 
@@ -30,20 +32,26 @@ MAX_GRID = 1000
 
 @dataclass(frozen=True)
 class Optimum:
-    """The PI of least J in the D-region.
+    """The PI of least J under the specification.
 
     Attributes
     ----------
     kp, ki, J, w_peak : float
     sigma : float
-        The D-region's decay.
+        The D-region's decay (0: stability only).
+    settling_time, overshoot : float
+        Of the answer's unit reference step, measured by
+        :func:`hinfpi.step_response` (exact delay).
+    active : tuple of str
+        The constraints that bind at the answer: those a neighbour of lower J
+        on the final grid violates (``"settling_time"``, ``"overshoot"``,
+        ``"sigma"``; the settling time jumps where a peak crosses the band,
+        so a bound can bind without equality), or for sigma alone ``"sigma"``
+        when the slowest root lies on ``Re s = -sigma``.
     certificate : dict
-        How it was found: how sigma was set (``rule``), the coarse grid and
-        its best J, every local search (start, end, J), the tolerance reached
-        on the gains (the final simplex's diameter, relative to the region's
-        span) and on J (the spread of J over that simplex), and whether the
-        optimum lies on the region's boundary (then the infimum is approached
-        from inside).
+        How it was found: how the specification was read (``rule``), the
+        coarse grid, every local search (start, end, J), the resolution
+        reached, and for measured constraints the answer's own simulation.
     """
 
     kp: float
@@ -51,6 +59,9 @@ class Optimum:
     J: float
     w_peak: float
     sigma: float
+    settling_time: float = math.nan
+    overshoot: float = math.nan
+    active: tuple[str, ...] = ()
     certificate: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -60,24 +71,11 @@ class Optimum:
         return dumps(self.to_dict())
 
 
-def _local_minima(j: NDArray[np.float64], k: int) -> list[tuple[int, int]]:
-    """Up to k grid points no higher than their 8 neighbours, least J first."""
-    pad = np.pad(j, 1, constant_values=np.inf)
-    rows, cols = j.shape
-    is_min = np.isfinite(j)
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            if dr or dc:
-                is_min &= j <= pad[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
-    idx = np.argwhere(is_min)
-    order = np.argsort(j[is_min])
-    return [tuple(idx[o]) for o in order[:k]]
-
-
 def optimize(
     plant: Plant,
     *,
     settling_time: float | None = None,
+    overshoot: float | None = None,
     sigma: float | None = None,
     zeta: float | None = None,
     w1: float = math.inf,
@@ -85,8 +83,21 @@ def optimize(
     starts: int = 6,
     tol: float = 1e-9,
 ) -> Optimum:
-    """Minimise J over the admissible region.
+    """Minimise J under the specification.
 
+    With a settling time or an overshoot bound, the constraints are
+    *measured*: the least J over the controllers (stable, and in the sigma
+    region when sigma is given as well) whose simulated unit reference step
+    settles within ``settling_time`` (2 % band) and overshoots by at most
+    ``overshoot`` %. The feasible set is ragged (the settling time jumps where
+    an oscillation peak crosses the band), so the search is a coarse grid of
+    the region then nested grids around its best feasible points
+    (:mod:`hinfpi.constrained`), and the answer is checked by its own
+    simulation. When no controller meets the specification a
+    :class:`hinfpi.errors.SpecificationError` says so, with the fastest
+    settling time found and its controller.
+
+    With sigma alone, the seed's D-region: every root left of ``-sigma``.
     J is a supremum over ω (not smooth where two peaks tie) and the region
     need not be convex, so one local search is not trusted:
 
@@ -104,13 +115,18 @@ def optimize(
     Parameters
     ----------
     plant : Plant
-    settling_time, sigma : float, optional
-        The D-region, as for :func:`hinfpi.catalogue`. With neither, or with
-        sigma = 0, the decay is :data:`hinfpi.catalogue.STABILITY_MARGIN`
-        times the fastest any PI reaches: over the bare stability region of
-        a stable plant the infimum of J is 1, approached by the zero
-        controller, which leaves a closed-loop root at s = 0 and stabilises
-        nothing; the least J with a decay margin is a real controller.
+    settling_time : float, optional
+        Measured 2 % settling time of the reference step, at most; longer
+        than the delay (see :func:`hinfpi.catalogue.specification`).
+    overshoot : float, optional
+        Measured overshoot of the reference step in %, at most; >= 0.
+    sigma : float, optional
+        The D-region's decay. Without any specification, or with sigma = 0
+        and no measured constraint, the decay is
+        :data:`hinfpi.catalogue.STABILITY_MARGIN` times the fastest any PI
+        reaches: over the bare stability region of a stable plant the
+        infimum of J is 1, approached by the zero controller, which leaves a
+        closed-loop root at s = 0 and stabilises nothing.
     zeta : float, optional
         Minimum damping of a sector as well (rational loops).
     w1 : float
@@ -122,15 +138,28 @@ def optimize(
     tol : float
         Nelder–Mead tolerance on the gains, relative to the region's span; > 0.
     """
-    from scipy.optimize import minimize
-
     plant = _check_plant(plant)
     grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
     starts = integer(starts, "starts", minimum=1)
     tol = real_number(tol, "tol")
     if not tol > 0:
         raise ArgumentError(f"tol: must be > 0, got {tol}")
-    sig, _, rule = specification(plant, settling_time, sigma, design=True)
+    measured = settling_time is not None or overshoot is not None
+    if settling_time is not None:
+        settling_time = specification(plant, settling_time, None)[1]
+    if overshoot is not None:
+        overshoot = real_number(overshoot, "overshoot", minimum=0.0)
+    if measured:
+        sig = 0.0 if sigma is None else specification(plant, None, sigma)[0]
+        rule = "measured: " + ", ".join(
+            f"{name} <= {value:g}"
+            for name, value in (("settling_time", settling_time), ("overshoot %", overshoot))
+            if value is not None
+        )
+        if sig > 0:
+            rule += f", and sigma = {sig:g} given directly"
+    else:
+        sig, _, rule = specification(plant, None, sigma, design=True)
     sig, zeta = _check_spec(sig, zeta)
     w1 = _check_w1(w1, plant)
     reg = region(plant, sig, zeta=zeta)
@@ -138,8 +167,45 @@ def optimize(
         raise ArgumentError(f"sigma: no PI reaches sigma = {sig:.4g} (see hinfpi.max_decay)")
     x0, x1, y0, y1 = reg.bounds
     pad = 0.02
-    x0, x1 = x0 - pad * (x1 - x0), x1 + pad * (x1 - x0)
-    y0, y1 = y0 - pad * (y1 - y0), y1 + pad * (y1 - y0)
+    box = (x0 - pad * (x1 - x0), x1 + pad * (x1 - x0), y0 - pad * (y1 - y0), y1 + pad * (y1 - y0))
+    if measured:
+        spec = Spec(settling_time, overshoot, sig, zeta, w1)
+        kp, ki, j, wp, certificate = measured_optimum(plant, spec, box, grid, starts)
+    else:
+        kp, ki, j, wp, certificate = _region_optimum(plant, sig, zeta, w1, box, grid, starts, tol)
+    on_boundary = float(abscissa(plant, kp, ki)) > -sig - 1e-6 * max(sig, 1e-3)
+    certificate = {"rule": rule, **certificate, "on_boundary": bool(on_boundary)}
+    # The measured search verified its answer by simulation already.
+    own = certificate.get("step_response") or step_response(plant, kp, ki).metrics()
+    active = certificate.pop("active", ["sigma"] if on_boundary and sig > 0 else [])
+    return Optimum(
+        kp=float(kp),
+        ki=float(ki),
+        J=float(j),
+        w_peak=float(wp),
+        sigma=sig,
+        settling_time=float(own["settling_time"]),
+        overshoot=float(own["overshoot"]),
+        active=tuple(active),
+        certificate=certificate,
+    )
+
+
+def _region_optimum(
+    plant: Plant,
+    sig: float,
+    zeta: float | None,
+    w1: float,
+    box: tuple[float, float, float, float],
+    grid: int,
+    starts: int,
+    tol: float,
+) -> tuple[float, float, float, float, dict[str, Any]]:
+    """The least J in the D-region: coarse sweep, Nelder–Mead multistart,
+    minimax polish (see :func:`optimize`)."""
+    from scipy.optimize import minimize
+
+    x0, x1, y0, y1 = box
     sw = sweep(
         plant, np.linspace(x0, x1, grid), np.linspace(y0, y1, grid), sigma=sig, zeta=zeta, w1=w1
     )
@@ -155,7 +221,7 @@ def optimize(
 
     step = 1.0 / (grid - 1)
     runs = []
-    for r, c in _local_minima(jgrid, starts):
+    for r, c in local_minima(jgrid, starts):
         u0 = np.array([c * step, r * step])
         simplex = np.array([u0, u0 + [step, 0], u0 + [0, step]])
         res = minimize(
@@ -178,23 +244,20 @@ def optimize(
         )
     best = min(runs, key=lambda r: r["J"])
     kp, ki = best["end"]
-    polished = _minimax_polish(plant, kp, ki, sig, zeta, w1, w, (x0, x1, y0, y1))
+    polished = _minimax_polish(plant, kp, ki, sig, zeta, w1, w, box)
     if polished is not None and polished[2] < best["J"]:
         kp, ki = polished[0], polished[1]
     j, wp = sensitivity_peak(plant, kp, ki, w1=w1, w=w)
-    on_boundary = float(abscissa(plant, kp, ki)) > -sig - 1e-6 * max(sig, 1e-3)
     certificate = {
         "method": "coarse sweep, Nelder-Mead multistart inside the region, minimax SLSQP polish",
-        "rule": rule,
         "grid": grid,
         "grid_best_J": float(np.min(jgrid)),
         "runs": runs,
         "polish_improved": polished is not None and polished[2] < best["J"],
         "tolerance_gains": best["simplex_diameter"],
         "tolerance_J": best["J_spread"],
-        "on_boundary": bool(on_boundary),
     }
-    return Optimum(float(kp), float(ki), float(j), float(wp), sig, certificate)
+    return float(kp), float(ki), float(j), float(wp), certificate
 
 
 def _minimax_polish(

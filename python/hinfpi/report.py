@@ -44,6 +44,7 @@ _COLUMNS = (
     ("phase_margin_deg", "PM [°]", "{:.1f}"),
     ("delay_margin", "DM", "{:.3g}"),
     ("settling_time", "Ts measured", "{:.4g}"),
+    ("meets", "meets spec", "{}"),
     ("overshoot_pct", "overshoot [%]", "{:.2f}"),
     ("load_iae", "load IAE", "{:.4g}"),
     ("load_peak", "load peak", "{:.3g}"),
@@ -62,23 +63,62 @@ def _svg_inline(path: Path) -> str:
     return text[text.index("<svg") :]
 
 
+def _measured(cat: Catalogue) -> bool:
+    return cat.settling_time is not None or cat.overshoot is not None
+
+
+def _spec_words(cat: Catalogue) -> str:
+    parts = []
+    if cat.settling_time is not None:
+        parts.append(f"settles within {cat.settling_time:.4g}")
+    if cat.overshoot is not None:
+        parts.append(f"overshoots by at most {cat.overshoot:.4g} %")
+    return " and ".join(parts)
+
+
 def _optimum_note(cat: Catalogue) -> str:
     o = cat.optimum
     if o is None:
-        return ""
-    return (
-        f" Over the whole region the least J is {o.J:.6g}, at kp = {o.kp:.6g}, ki = {o.ki:.6g}"
-        f" (row “opt”; measured settling time {o.reference.settling_time:.4g})."
+        return f" {html.escape(cat.optimum_note)}" if cat.optimum_note else ""
+    where = (
+        f"among all stabilising PI controllers whose simulated response {_spec_words(cat)}"
+        if _measured(cat)
+        else "over the whole region"
     )
+    return (
+        f" The least J {where} is {o.J:.6g}, at kp = {o.kp:.6g}, ki = {o.ki:.6g}"
+        f" (row “opt”; measured settling time {o.reference.settling_time:.4g}, overshoot"
+        f" {o.reference.overshoot:.2f} %)."
+    )
+
+
+def _meets_note(cat: Catalogue) -> str:
+    """What "meets" means, and how many candidates do."""
+    if not _measured(cat):
+        return ""
+    missed = [c.name for c in cat.candidates if not c.meets]
+    text = (
+        f"<p><b>Meets the specification</b> means the simulated unit reference step (exact "
+        f"dead time) {_spec_words(cat)}: the measured value, not the σ rule, which bounds "
+        f"only how fast the slowest mode decays. {len(cat.meeting)} of {len(cat.candidates)} "
+        f"candidates meet it"
+    )
+    if missed:
+        text += f"; {', '.join(missed)} miss it (marked ✗ in the table)"
+    return text + ".</p>"
 
 
 def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
     best = cat.best
     rows = []
-    for rec in cat.to_records():
+    for c, rec in zip(cat.everything, cat.to_records(), strict=True):
         marks = {best.name: ' class="best"', "opt": ' class="opt"'}
         cls = marks.get(rec["name"], "")
-        cells = "".join(f"<td>{_cell(rec[k], f)}</td>" for k, _, f in _COLUMNS)
+        rec = {**rec, "meets": ("✓" if c.meets else "✗") if _measured(cat) else "–"}
+        cells = "".join(
+            f"<td{' class=miss' if k == 'meets' and not c.meets else ''}>{_cell(rec[k], f)}</td>"
+            for k, _, f in _COLUMNS
+        )
         rows.append(f"<tr{cls}>{cells}</tr>")
     head = "".join(f"<th>{html.escape(h)}</th>" for _, h, _ in _COLUMNS)
     spec = (
@@ -86,6 +126,8 @@ def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
         if cat.settling_time is not None
         else f"σ = {cat.sigma:.5g}"
     )
+    if cat.overshoot is not None:
+        spec += f", overshoot ≤ {cat.overshoot:.4g} %"
     zeta = "" if cat.zeta is None else f", minimum damping ζ = {cat.zeta:.3g}"
     band = "∞ (Ms)" if math.isinf(cat.w1) else f"{cat.w1:.4g}"
     plant = cat.plant
@@ -94,6 +136,11 @@ def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
     verdict = f"Its measured settling time is {ts:.4g}" + (
         f" against the target {cat.settling_time:.4g}." if cat.settling_time is not None else "."
     )
+    if _measured(cat) and not cat.best_meets:
+        verdict += (
+            " <b>No candidate meets the specification as measured</b>: this is the least J"
+            " of them all."
+        )
     figures = "".join(
         f'<figure id="{name}">{svgs[name]}<figcaption>{html.escape(caption)}</figcaption></figure>'
         for name, _, caption in FIGURES
@@ -108,6 +155,7 @@ table {{ border-collapse: collapse; font-size: 0.9em; margin: 1em 0; }}
 th, td {{ border: 1px solid #ccc; padding: 0.3em 0.6em; text-align: right; }}
 tr.best td {{ background: #ffe9e9; font-weight: 600; }}
 tr.opt td {{ background: #fff6d5; font-style: italic; }}
+td.miss {{ color: #b00; font-weight: 700; }}
 figure {{ margin: 2em 0; }} figure svg {{ max-width: 100%; height: auto; }}
 figcaption {{ color: #555; font-size: 0.9em; }}
 .rec {{ background: #f3f8f3; border-left: 4px solid #3a3; padding: 0.6em 1em; }}
@@ -123,6 +171,7 @@ Candidates placed: {html.escape(cat.placement)}.</p>
 (least J = {best.J:.6g}; Ms = {best.margins.ms:.4g}, phase margin
 {best.margins.phase_margin:.1f}°, gain margin {best.margins.gain_margin:.3g}, delay margin
 {best.margins.delay_margin:.3g}). {verdict}{_optimum_note(cat)}</p>
+{_meets_note(cat)}
 <table><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>
 {figures}
 <p>Data: <a href="catalogue.json">catalogue.json</a>, <a href="catalogue.csv">catalogue.csv</a>.</p>

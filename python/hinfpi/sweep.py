@@ -142,6 +142,40 @@ def _refine_best(
     return float(kp), float(ki), float(j), float(wp)
 
 
+def local_minima(j: NDArray[np.float64], k: int) -> list[tuple[int, int]]:
+    """Up to k grid points no higher than their 8 neighbours, least J first."""
+    pad = np.pad(j, 1, constant_values=np.inf)
+    rows, cols = j.shape
+    is_min = np.isfinite(j)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if dr or dc:
+                is_min &= j <= pad[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
+    idx = np.argwhere(is_min)
+    order = np.argsort(j[is_min])
+    return [tuple(idx[o]) for o in order[:k]]
+
+
+def grid_j(
+    plant: Plant,
+    kp: NDArray[np.float64],
+    ki: NDArray[np.float64],
+    sigma: float,
+    zeta: float | None,
+    w1: float,
+    w: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+    """J and the D-region mask over ``kp × ki`` (checked axes), without the
+    refined best; and the frequency grid used."""
+    if w is None:
+        corners_p = np.array([kp[0], kp[-1], kp[0], kp[-1]])
+        corners_i = np.array([ki[0], ki[0], ki[-1], ki[-1]])
+        w = frequency_grid(plant, corners_p, corners_i, w1=w1)
+    j, _, _, ok = _native.sweep(plant.num, plant.den, plant.delay, kp, ki, w, w1, sigma, zeta)
+    shape = (len(ki), len(kp))
+    return j.reshape(shape), ok.reshape(shape), w
+
+
 def sweep(
     plant: Plant,
     kp: ArrayLike,

@@ -125,6 +125,15 @@ def _axis(values: ArrayLike, name: str) -> NDArray[np.float64]:
     return a
 
 
+def _horizon(value: Any, name: str) -> float | None:
+    if value is None:
+        return None
+    v = real_number(value, name)
+    if not v > 0:
+        raise ArgumentError(f"{name}: the horizon must be > 0, got {v}")
+    return v
+
+
 def measure_pairs(
     plant: Plant,
     kp: ArrayLike,
@@ -133,6 +142,7 @@ def measure_pairs(
     t: float | None = None,
     band: float = 0.02,
     steps: int = STEPS,
+    max_horizon: float | None = None,
 ) -> dict[str, NDArray[Any]]:
     """The measures of controllers given as pairs (flat arrays of one length).
 
@@ -147,12 +157,11 @@ def measure_pairs(
     band = real_number(band, "band")
     if not 0 < band < 1:
         raise ArgumentError(f"band: must lie in (0, 1), got {band}")
-    if t is not None:
-        t = real_number(t, "t")
-        if not t > 0:
-            raise ArgumentError(f"t: the horizon must be > 0, got {t}")
+    t, max_horizon = (_horizon(v, name) for v, name in ((t, "t"), (max_horizon, "max_horizon")))
     steps = integer(steps, "steps", minimum=2, maximum=2_000_000)
-    *maps, stable = _native.time_sweep(plant.num, plant.den, plant.delay, p, i, band, t, steps)
+    *maps, stable = _native.time_sweep(
+        plant.num, plant.den, plant.delay, p, i, band, t, steps, max_horizon
+    )
     return {"stable": stable, **dict(zip(MEASURES, maps, strict=True))}
 
 
@@ -164,6 +173,7 @@ def time_sweep(
     t: float | None = None,
     band: float = 0.02,
     steps: int = STEPS,
+    max_horizon: float | None = None,
 ) -> TimeSweep:
     """Simulate every controller of the grid ``kp × ki`` and measure its
     reference and load step responses, with the exact dead time.
@@ -184,6 +194,11 @@ def time_sweep(
         Steps over each horizon, at least; the step also resolves the
         fastest closed-loop root that matters (a quarter radian per step)
         and divides the delay.
+    max_horizon : float, optional
+        Bound the own horizons: a controller whose slowest mode is slower
+        (near the stability boundary) is simulated this long only, and one
+        still out of the band then gets ``inf``. Each step costs the same
+        for every controller, so this bounds the sweep's time.
 
     Returns
     -------
@@ -203,7 +218,7 @@ def time_sweep(
     """
     kp_axis, ki_axis = _axis(kp, "kp"), _axis(ki, "ki")
     gp, gi = np.meshgrid(kp_axis, ki_axis)
-    out = measure_pairs(plant, gp, gi, t=t, band=band, steps=steps)
+    out = measure_pairs(plant, gp, gi, t=t, band=band, steps=steps, max_horizon=max_horizon)
     shape = gi.shape
     maps = {name: a.reshape(shape) for name, a in out.items()}
     for a in maps.values():

@@ -1,0 +1,333 @@
+"""The least J under measured constraints: the settling time and overshoot of
+the simulated reference step (exact delay), not the decay rule.
+
+The feasible set is ragged: the settling time jumps where an oscillation
+peak crosses the band, so a local search from one point is not trusted. The
+search is a coarse grid of the region, then nested grids around the best
+feasible points, and the answer is checked by its own simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .criterion import sensitivity_peak
+from .errors import SpecificationError
+from .plant import Plant
+from .region import contains
+from .responses import StepResponse, default_horizon, step_response
+from .sweep import grid_j, local_minima
+from .timesweep import measure_pairs
+
+__all__ = ["Spec", "measured_optimum", "ZOOM_LEVELS", "ZOOM_GRID"]
+
+#: Nested grids around each start; each has ZOOM_GRID points per axis over
+#: four cells of the grid before, so the cell shrinks 5-fold per level.
+ZOOM_LEVELS = 6
+ZOOM_GRID = 21
+#: Most moves of a nested grid along the feasible set before it shrinks.
+MAX_MOVES = 40
+#: The simulations' horizon, in settling times asked for (see Spec.horizon).
+HORIZON_FACTOR = 10.0
+#: Grid points, least J first, whose own simulation is tried in turn.
+VERIFY_TRIES = 25
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A measured specification and the region it lives in."""
+
+    settling_time: float | None
+    overshoot: float | None
+    sigma: float
+    zeta: float | None
+    w1: float
+    band: float = 0.02
+
+    @property
+    def horizon(self) -> float | None:
+        """The longest simulation: a loop still in the band at 10 times the
+        settling time asked for (its fast modes long gone, the slow ones only
+        decaying) is taken as settled; without a settling time, each loop's
+        own horizon."""
+        if self.settling_time is None:
+            return None
+        return HORIZON_FACTOR * self.settling_time
+
+    def meets(self, settling: NDArray, overshoot: NDArray) -> NDArray[np.bool_]:
+        ok = np.ones(np.shape(settling), dtype=bool)
+        if self.settling_time is not None:
+            ok &= settling <= self.settling_time
+        if self.overshoot is not None:
+            ok &= overshoot <= self.overshoot
+        return ok
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """One grid's J, D-region mask and measures (inf off the region)."""
+
+    kp: NDArray[np.float64]
+    ki: NDArray[np.float64]
+    J: NDArray[np.float64]
+    settling: NDArray[np.float64]
+    overshoot: NDArray[np.float64]
+    feasible: NDArray[np.bool_]
+
+
+def _evaluate(plant: Plant, spec: Spec, kp: NDArray, ki: NDArray) -> _Grid:
+    j, admissible, _ = grid_j(plant, kp, ki, spec.sigma, spec.zeta, spec.w1)
+    settling = np.full(j.shape, np.inf)
+    overshoot = np.full(j.shape, np.inf)
+    gp, gi = np.meshgrid(kp, ki)
+    if admissible.any():
+        # Only loops of the region are simulated.
+        m = measure_pairs(
+            plant, gp[admissible], gi[admissible], band=spec.band, max_horizon=spec.horizon
+        )
+        settling[admissible] = m["settling_time"]
+        overshoot[admissible] = m["overshoot"]
+    feasible = admissible & np.isfinite(j) & spec.meets(settling, overshoot)
+    return _Grid(kp, ki, j, settling, overshoot, feasible)
+
+
+def _axes(center: tuple[float, float], cell: tuple[float, float]) -> tuple[NDArray, NDArray]:
+    half = (ZOOM_GRID - 1) // 2
+    return tuple(  # type: ignore[return-value]
+        c + d * np.arange(-half, half + 1) * 4.0 / (ZOOM_GRID - 1)
+        for c, d in zip(center, cell, strict=True)
+    )
+
+
+def _pick(g: _Grid, value: NDArray, mask: NDArray) -> tuple[float, float, float] | None:
+    v = np.where(mask, value, np.inf)
+    if not np.isfinite(v).any():
+        return None
+    r, c = np.unravel_index(np.argmin(v), v.shape)
+    return float(g.kp[c]), float(g.ki[r]), float(v[r, c])
+
+
+def _zoom(
+    plant: Plant,
+    spec: Spec,
+    start: tuple[float, float],
+    cell: tuple[float, float],
+    objective: Callable[[_Grid], tuple[NDArray, NDArray]],
+) -> tuple[tuple[float, float, float], _Grid]:
+    """Nested grids around `start`, each centred on the best point so far
+    under `objective` (values and the mask where they count). A best point
+    on a grid's edge moves the grid there at the same cell (a pattern
+    search, to follow thin slivers of the feasible set); an inner one
+    shrinks the cell 5-fold, ZOOM_LEVELS times."""
+    best = (start[0], start[1], math.inf)
+    levels = moves = 0
+    while levels < ZOOM_LEVELS:
+        g = _evaluate(plant, spec, *_axes(best[:2], cell))
+        found = _pick(g, *objective(g))
+        if found is not None and found[2] < best[2]:
+            on_edge = found[0] in (g.kp[0], g.kp[-1]) or found[1] in (g.ki[0], g.ki[-1])
+            best = found
+            if on_edge and moves < MAX_MOVES:
+                moves += 1
+                continue
+        cell = (cell[0] * 4.0 / (ZOOM_GRID - 1), cell[1] * 4.0 / (ZOOM_GRID - 1))
+        levels += 1
+    return best, g
+
+
+def _starts(g: _Grid, value: NDArray, mask: NDArray, k: int) -> list[tuple[float, float]]:
+    """Up to k feasible grid points no worse than their feasible neighbours."""
+    idx = local_minima(np.where(mask, value, np.inf), k)
+    return [(float(g.kp[c]), float(g.ki[r])) for r, c in idx]
+
+
+def _own_response(plant: Plant, spec: Spec, kp: float, ki: float) -> StepResponse:
+    """The reference step by :func:`hinfpi.step_response` (RK4, another
+    scheme than the sweep's) over its own horizon, at most the spec's."""
+    cap = spec.horizon
+    if cap is not None and default_horizon(plant, kp, ki, spec.band) > cap:
+        return step_response(plant, kp, ki, np.linspace(0.0, cap, 2001), band=spec.band)
+    return step_response(plant, kp, ki, band=spec.band)
+
+
+def _verified(plant: Plant, spec: Spec, kp: float, ki: float) -> dict[str, float] | None:
+    """The point's own simulation (:func:`hinfpi.step_response`) and region
+    test; None if it misses."""
+    if not contains(plant, kp, ki, sigma=spec.sigma, zeta=spec.zeta):
+        return None
+    r = _own_response(plant, spec, kp, ki)
+    if not spec.meets(np.array(r.settling_time), np.array(r.overshoot)):
+        return None
+    return {"settling_time": r.settling_time, "overshoot": r.overshoot}
+
+
+def _fastest(plant: Plant, spec: Spec, coarse: _Grid) -> tuple[float, float, float]:
+    """The least measured settling time over the region (nested grids), of
+    controllers within the overshoot bound if one is given (else of all),
+    that the controller's own simulation confirms (the infimum sits where a
+    peak grazes the band, a knife edge): (settling time, kp, ki)."""
+
+    def mask(g: _Grid) -> NDArray[np.bool_]:
+        ok = np.isfinite(g.settling)
+        if spec.overshoot is not None and (ok & (g.overshoot <= spec.overshoot)).any():
+            ok &= g.overshoot <= spec.overshoot
+        return ok
+
+    start = _pick(coarse, coarse.settling, mask(coarse))
+    if start is None:
+        return math.inf, math.nan, math.nan
+    cell = _cell(coarse, start[:2])
+    _, last = _zoom(plant, spec, start[:2], cell, lambda g: (g.settling, mask(g)))
+    ok = mask(last)
+    order = np.argsort(np.where(ok, last.settling, np.inf), axis=None)[:VERIFY_TRIES]
+    for flat in order:
+        r, c = np.unravel_index(flat, last.settling.shape)
+        if not ok[r, c]:
+            break
+        kp, ki = float(last.kp[c]), float(last.ki[r])
+        own = _own_response(plant, spec, kp, ki).settling_time
+        if abs(own - last.settling[r, c]) <= 1e-3 * own:
+            return own, kp, ki
+    return start[2], start[0], start[1]
+
+
+def _ki_axis(y0: float, y1: float, n: int) -> NDArray[np.float64]:
+    """n even values over [y0, y1], and, when the box reaches ki = 0, n/3
+    geometric ones down to y1/1e4: weak integral action is where slow but
+    well-damped controllers live, often a sliver thinner than a cell."""
+    even = np.linspace(y0, y1, n)
+    if not (y1 > 0 and y0 < 1e-4 * y1):
+        return even
+    return np.unique(np.concatenate([even, np.geomspace(1e-4 * y1, y1, max(n // 3, 3))]))
+
+
+def _cell(g: _Grid, at: tuple[float, float]) -> tuple[float, float]:
+    """The grid's spacing around the point `at` (the axes may be uneven)."""
+
+    def gap(axis: NDArray, value: float) -> float:
+        k = int(np.clip(np.searchsorted(axis, value), 1, len(axis) - 1))
+        return float(axis[k] - axis[k - 1])
+
+    return gap(g.kp, at[0]), gap(g.ki, at[1])
+
+
+def measured_optimum(
+    plant: Plant,
+    spec: Spec,
+    bounds: tuple[float, float, float, float],
+    grid: int,
+    starts: int,
+) -> tuple[float, float, float, float, dict[str, Any]]:
+    """(kp, ki, J, w_peak, certificate): the least J over the region's
+    controllers whose measured response meets `spec`, searched in `bounds`.
+
+    Raises
+    ------
+    SpecificationError
+        When no controller of the region meets it; the error carries the
+        fastest settling time found and its controller.
+    """
+    x0, x1, y0, y1 = bounds
+    coarse = _evaluate(plant, spec, np.linspace(x0, x1, grid), _ki_axis(y0, y1, grid))
+    feasible = coarse.feasible
+    seeds = _starts(coarse, coarse.J, feasible, starts)
+    if not seeds:
+        # The feasible set may be thinner than a cell: close in on the
+        # fastest controller, and start there if it meets the specification.
+        ts, kp, ki = _fastest(plant, spec, coarse)
+        if math.isfinite(ts) and _verified(plant, spec, kp, ki) is not None:
+            seeds = [(kp, ki)]
+        else:
+            raise _infeasible(spec, ts, kp, ki)
+    runs = []
+    for start in seeds:
+        cell = _cell(coarse, start)
+        best, last = _zoom(plant, spec, start, cell, lambda g: (g.J, g.feasible))
+        runs.append({"start": start, "end": best[:2], "grid_J": best[2], "last": last})
+    runs.sort(key=lambda r: r["grid_J"])
+    for run in runs:
+        last = run["last"]
+        order = np.argsort(np.where(last.feasible, last.J, np.inf), axis=None)[:VERIFY_TRIES]
+        for flat in order:
+            r, c = np.unravel_index(flat, last.J.shape)
+            if not last.feasible[r, c]:
+                break
+            kp, ki = float(last.kp[c]), float(last.ki[r])
+            check = _verified(plant, spec, kp, ki)
+            if check is None:
+                continue
+            j, wp = sensitivity_peak(plant, kp, ki, w1=spec.w1)
+            certificate = {
+                "active": _active(spec, last, r, c),
+                "method": "coarse grid of the region, nested grids around the best feasible "
+                "points, verified by the answer's own simulation",
+                "grid": grid,
+                "grid_feasible": int(feasible.sum()),
+                "zoom_levels": ZOOM_LEVELS,
+                "zoom_grid": ZOOM_GRID,
+                "final_cell": (
+                    float(last.kp[1] - last.kp[0]),
+                    float(last.ki[1] - last.ki[0]),
+                ),
+                "runs": [
+                    {"start": r_["start"], "end": r_["end"], "J": r_["grid_J"]} for r_ in runs
+                ],
+                "time_sweep": {
+                    "settling_time": float(last.settling[r, c]),
+                    "overshoot": float(last.overshoot[r, c]),
+                },
+                "step_response": check,
+            }
+            return kp, ki, float(j), float(wp), certificate
+    ts, kp, ki = _fastest(plant, spec, coarse)
+    raise _infeasible(spec, ts, kp, ki)
+
+
+def _active(spec: Spec, g: _Grid, r: int, c: int) -> list[str]:
+    """The constraints that bind at grid point (r, c): those that the
+    neighbours of lower J violate. With the settling time's jumps a bound can
+    bind without being met with equality."""
+    rows, cols = g.J.shape
+    better = [
+        (i, k)
+        for i in range(max(r - 1, 0), min(r + 2, rows))
+        for k in range(max(c - 1, 0), min(c + 2, cols))
+        if (i, k) != (r, c) and g.J[i, k] < g.J[r, c]
+    ]
+    active = []
+    if spec.settling_time is not None and any(
+        g.settling[i, k] > spec.settling_time for i, k in better
+    ):
+        active.append("settling_time")
+    if spec.overshoot is not None and any(g.overshoot[i, k] > spec.overshoot for i, k in better):
+        active.append("overshoot")
+    # Off the region the measures are inf; with sigma > 0 that is the sigma bound.
+    if spec.sigma > 0 and any(np.isinf(g.settling[i, k]) for i, k in better):
+        active.append("sigma")
+    return active
+
+
+def _infeasible(spec: Spec, ts: float, kp: float, ki: float) -> SpecificationError:
+    what = []
+    if spec.settling_time is not None:
+        what.append(f"settles within {spec.settling_time:.4g}")
+    if spec.overshoot is not None:
+        what.append(f"overshoots by at most {spec.overshoot:.4g} %")
+    name = "settling_time" if spec.settling_time is not None else "overshoot"
+    where = f"with every root left of -{spec.sigma:.4g}" if spec.sigma > 0 else "stabilising"
+    if math.isfinite(ts):
+        reach = (
+            f"the fastest measured settling time of a {where} PI is {ts:.4g}, "
+            f"at kp = {kp:.6g}, ki = {ki:.6g}"
+        )
+    else:
+        reach = f"no {where} PI was found"
+    return SpecificationError(
+        f"{name}: no PI {' and '.join(what)} for this plant; {reach}", ts, kp, ki
+    )

@@ -1,0 +1,113 @@
+"""The least J under measured constraints, against dense grids built here and
+an independent RK4 simulation of the answer."""
+
+import math
+
+import numpy as np
+import pytest
+from test_timesweep import last_exit, rk4_delay
+
+import hinfpi
+from hinfpi.errors import SpecificationError
+
+CSTR = hinfpi.examples.cstr()
+
+
+def dense_best(plant, settling_time, overshoot=None, n=120):
+    """The least J over a dense grid of the stability region's box among
+    stable controllers that meet the measured bounds."""
+    x0, x1, y0, y1 = hinfpi.region(plant, 0.0).bounds
+    kp, ki = np.linspace(x0, x1, n), np.linspace(y0, y1, n)
+    sw = hinfpi.sweep(plant, kp, ki)
+    ts = hinfpi.time_sweep(plant, kp, ki, max_horizon=10 * settling_time)
+    ok = sw.admissible & ts.meets(settling_time, overshoot)
+    return float(np.min(np.where(ok, sw.J, np.inf))), ts
+
+
+def check_answer(plant, opt, settling_time, overshoot=None):
+    assert opt.settling_time <= settling_time
+    if overshoot is not None:
+        assert opt.overshoot <= overshoot
+    assert hinfpi.contains(plant, opt.kp, opt.ki)
+    j, _ = hinfpi.sensitivity_peak(plant, opt.kp, opt.ki)
+    assert opt.J == pytest.approx(float(j), rel=1e-12)
+    # The answer's own simulation, independent of the package: RK4 with a
+    # delay buffer, to its accuracy (1e-4 of the settling time).
+    t, yr, _ = rk4_delay(plant, opt.kp, opt.ki, 3 * settling_time)
+    assert last_exit(t, yr, 1.0, 0.02) <= settling_time * (1 + 2e-4)
+    if overshoot is not None:
+        assert (yr.max() - 1) * 100 <= overshoot + 1e-3
+
+
+def test_cstr_at_90_s_settles_in_time_and_beats_c1():
+    opt = hinfpi.optimize(CSTR, settling_time=90.0)
+    check_answer(CSTR, opt, 90.0)
+    c1 = hinfpi.catalogue(CSTR, settling_time=90.0, optimum=False).candidates[0]
+    assert c1.reference.settling_time <= 90.0 and opt.J < c1.J
+    dense, _ = dense_best(CSTR, 90.0)
+    assert opt.J <= dense * (1 + 1e-9)
+    # The least J wants weaker control: the settling time binds.
+    assert opt.active == ("settling_time",)
+    cert = opt.certificate
+    assert cert["step_response"]["settling_time"] == opt.settling_time
+    assert max(cert["final_cell"]) < 1e-4
+
+
+CASES = {
+    "fopdt": (hinfpi.Plant.fopdt(1.0, 10.0, 2.0), 40.0, None),
+    "lag_dead_time": (hinfpi.Plant([1.0], np.poly([-1.0, -0.5]), 1.0), 25.0, None),
+    "fopdt_overshoot": (hinfpi.Plant.fopdt(1.0, 10.0, 2.0), 40.0, 0.3),
+    "integrating_overshoot": (hinfpi.Plant([1.0], [1.0, 0.0], 0.5), 10.0, 1.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_more_plants_and_an_overshoot_bound(name):
+    plant, ts, os_ = CASES[name]
+    opt = hinfpi.optimize(plant, settling_time=ts, overshoot=os_)
+    check_answer(plant, opt, ts, os_)
+    dense, _ = dense_best(plant, ts, os_)
+    assert opt.J <= dense * (1 + 1e-9)
+    if os_ is not None:
+        # Without the bound the optimum overshoots more: the bound costs J.
+        free = hinfpi.optimize(plant, settling_time=ts)
+        assert free.overshoot > os_ and opt.J > free.J
+        assert opt.active
+
+
+def test_no_controller_settles_that_fast():
+    with pytest.raises(SpecificationError, match="^settling_time: no PI settles within 12") as e:
+        hinfpi.optimize(CSTR, settling_time=12.0)
+    err = e.value
+    assert "fastest measured settling time" in str(err) and f"{err.fastest:.4g}" in str(err)
+    # The fastest found is the controller's own settling time, and no point
+    # of a dense grid settles faster.
+    r = hinfpi.step_response(CSTR, err.kp, err.ki)
+    assert r.settling_time == pytest.approx(err.fastest, rel=1e-5)
+    # (PI controllers only: a P controller settles to an offset.)
+    _, ts = dense_best(CSTR, 12.0)
+    pi = ts.ki[:, None] > 0
+    assert err.fastest <= np.min(np.where(pi, ts.settling_time, np.inf)) * (1 + 1e-6)
+    assert isinstance(err, ValueError)
+
+
+def test_the_catalogue_reports_an_unmeetable_specification():
+    # A lightly damped plant with a delay: the sigma rule's region for 18 s is
+    # not empty (sigma* = 0.227 > ln(50)/18), yet the fastest PI settles in
+    # about 20.6 s as measured.
+    plant = hinfpi.Plant([1.0], [1.0, 0.4, 1.0], 0.3)
+    cat = hinfpi.catalogue(plant, settling_time=18.0, n=2)
+    assert not cat.region.empty
+    assert cat.optimum is None and cat.optimum_note.startswith("settling_time: no PI settles")
+    assert cat.meeting == () and not cat.best_meets
+    assert all(c.reference.settling_time > 18.0 for c in cat.candidates)
+
+
+def test_sigma_and_a_settling_time_together_require_both():
+    sigma = 0.05
+    opt = hinfpi.optimize(CSTR, settling_time=90.0, sigma=sigma)
+    assert float(hinfpi.abscissa(CSTR, opt.kp, opt.ki)) <= -sigma
+    assert opt.settling_time <= 90.0 and opt.sigma == sigma
+    alone = hinfpi.optimize(CSTR, settling_time=90.0)
+    assert opt.J >= alone.J
+    assert math.isfinite(opt.J)
