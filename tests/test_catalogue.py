@@ -139,7 +139,8 @@ def test_catalogue_errors(kwargs, exc, word):
 
 
 @pytest.mark.parametrize(
-    "name", ["plot_region", "plot_reference", "plot_disturbance", "plot_criterion"]
+    "name",
+    ["plot_region", "plot_reference", "plot_disturbance", "plot_criterion", "plot_tradeoff"],
 )
 def test_plots_take_an_axes_and_return_its_figure(cstr_catalogue, name):
     import matplotlib.pyplot as plt
@@ -191,3 +192,32 @@ def test_default_specification_gives_a_design_that_settles():
     assert cat.optimum.J < min(c.J for c in cat.candidates)
     explicit = hinfpi.catalogue(plant, sigma=0.0, n=3)
     assert explicit.to_records() == cat.to_records()
+
+
+def test_pareto_candidates_lie_on_the_front_of_the_measured_set(cstr_catalogue):
+    from hinfpi.tradeoff import pareto_front
+
+    cat = hinfpi.catalogue(hinfpi.examples.cstr(), settling_time=90.0, placement="pareto", n=5)
+    tr = cat.tradeoff
+    front = tr.front
+    # The front: no feasible grid point beats a front point in both J and load IAE.
+    ok = tr.feasible
+    j, iae = tr.J[ok], tr.measured.load_iae[ok]
+    for row in front:
+        assert not np.any((j < row[2]) & (iae < row[3]))
+    assert np.all(np.diff(front[:, 2]) > 0) and np.all(np.diff(front[:, 3]) < 0)
+    # Candidates are front points, meeting Ts as measured, spread from least J on.
+    assert len(cat.candidates) >= 3
+    for c in cat.candidates:
+        assert c.meets_settling_time and c.reference.settling_time <= 90.0
+        assert any(np.isclose(c.kp, front[:, 0]) & np.isclose(c.ki, front[:, 1]))
+    assert min(c.J for c in cat.candidates) == pytest.approx(cat.optimum.J, rel=1e-9)
+    # The helper itself, on a case worked by hand.
+    pts = pareto_front(
+        np.arange(4.0),
+        np.zeros(4),
+        np.array([1.0, 2.0, 1.5, 3.0]),
+        np.array([5.0, 1.0, 4.0, 2.0]),
+        np.ones(4, dtype=bool),
+    )
+    np.testing.assert_array_equal(pts[:, 0], [0.0, 2.0, 1.0])

@@ -27,7 +27,7 @@ def test_explicit_plant(capsys):
 
 FILES = [
     f"{n}.{e}"
-    for n in ("region", "reference", "disturbance", "criterion", "bode")
+    for n in ("region", "reference", "disturbance", "criterion", "tradeoff", "bode")
     for e in ("png", "svg")
 ] + ["catalogue.json", "catalogue.csv", "report.html"]
 
@@ -82,7 +82,7 @@ def test_report_is_self_contained(report):
     for ref in refs:
         assert not ref.startswith(("http:", "https:", "//")), ref
         assert (out / ref).is_file(), ref
-    assert page.count("<svg") == 5  # every figure embedded
+    assert page.count("<svg") == 6  # every figure embedded
     assert "among all stabilising PI controllers whose simulated response settles" in page
     ids = re.findall(r'\bid="([^"]+)"', page)
     assert len(ids) == len(set(ids))  # the inline SVGs do not clash
@@ -262,3 +262,32 @@ def test_region_of_an_integrator_says_the_decay_is_unbounded(capsys):
     # A plant whose fastest decay is attained still gets its bound.
     assert main(["region", "--example", "cstr"]) == 0
     assert "settling time >=" in capsys.readouterr().out
+
+
+def test_design_with_an_overshoot_bound_and_the_pareto_placement(tmp_path, capsys):
+    argv = ["design", "--example", "cstr", "--settling-time", "90", "--overshoot", "10"]
+    assert main([*argv, "--placement", "pareto", "--n", "4", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    data = json.loads((tmp_path / "catalogue.json").read_text())
+    assert data["overshoot"] == 10.0 and data["placement"] == "pareto"
+    rows = data["candidates"]
+    # Every Pareto candidate meets both bounds, measured; the terminal says how many.
+    assert all(r["meets_settling_time"] and r["meets_overshoot"] for r in rows)
+    assert all(r["settling_time"] <= 90 and r["overshoot_pct"] <= 10 for r in rows)
+    assert f"meets   {len(rows) - 1} of {len(rows) - 1} candidates" in out
+    page = (tmp_path / "report.html").read_text()
+    assert "Meets the specification" in page and "overshoots by at most 10 %" in page
+
+
+def test_design_marks_the_candidates_that_miss(report):
+    out, stdout = report
+    # The seed's C2, C4 and C6 settle in 92-96 s: they miss 90 s.
+    lines = {line.split()[0]: line for line in stdout.splitlines() if line[:1] in "Co"}
+    assert [n for n in ("C1", "C2", "C3", "C4", "C5", "C6") if lines[n].endswith("NO")] == [
+        "C2",
+        "C4",
+        "C6",
+    ]
+    assert "meets   3 of 6 candidates" in stdout
+    page = (out / "report.html").read_text()
+    assert "C2, C4, C6 miss it" in page and page.count("class=miss") == 3

@@ -24,12 +24,14 @@ from .plots import (
     plot_reference,
     plot_region,
     plot_sweep,
+    plot_tradeoff,
 )
 from .region import Curve, Region, contains, region
 from .responses import StepResponse, step_response
 from .roots import MaxDecay, abscissa, max_decay
 from .sweep import Sweep, SweepBest, sweep
 from .timesweep import TimeSweep, time_sweep
+from .tradeoff import Tradeoff
 
 __all__ = [
     "Plant",
@@ -51,12 +53,14 @@ __all__ = [
     "SweepBest",
     "time_sweep",
     "TimeSweep",
+    "Tradeoff",
     "plot_sweep",
     "plot_region",
     "plot_reference",
     "plot_disturbance",
     "plot_criterion",
     "plot_bode",
+    "plot_tradeoff",
     "step_response",
     "StepResponse",
     "margins",

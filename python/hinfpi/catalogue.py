@@ -22,6 +22,7 @@ from .plant import Plant
 from .region import Region, _check_plant, region
 from .responses import StepResponse, default_horizon, step_response
 from .roots import abscissa, max_decay
+from .tradeoff import Tradeoff, spread, tradeoff
 
 __all__ = ["Candidate", "Catalogue", "catalogue", "settling_sigma", "SETTLING_RULE"]
 
@@ -44,6 +45,8 @@ MAX_SIGMA_SCALE = 1e6
 #: "Stability only" in a design: every root left of ``-STABILITY_MARGIN`` times
 #: the fastest decay any PI reaches (see :func:`specification`).
 STABILITY_MARGIN = 0.1
+#: The placements by name.
+PLACEMENTS = ("boundary", "interior", "pareto")
 #: Most candidates a catalogue computes (each costs a J, margins and two
 #: simulated responses).
 MAX_CANDIDATES = 100
@@ -240,6 +243,10 @@ class Catalogue:
     optimum_note : str
         Why there is no "opt" when there is none (no PI meets the
         specification), else empty.
+    tradeoff : Tradeoff or None
+        With a measured specification or ``placement="pareto"``: the
+        measured map of the stabilising window, the feasible set and its
+        J–load-IAE front (:mod:`hinfpi.tradeoff`).
     """
 
     plant: Plant
@@ -254,6 +261,7 @@ class Catalogue:
     optimum: Candidate | None = None
     overshoot: float | None = None
     optimum_note: str = ""
+    tradeoff: Tradeoff | None = None
 
     @property
     def meeting(self) -> tuple[Candidate, ...]:
@@ -414,11 +422,14 @@ def catalogue(
         :data:`MAX_CANDIDATES`.
     w1 : float
         Band of J (``inf``: Ms).
-    placement : {"boundary", "interior"} or sequence of (kp, ki)
+    placement : {"boundary", "interior", "pareto"} or sequence of (kp, ki)
         ``"boundary"``: evenly along the complex-root boundary where it bounds
         the region, so each candidate has a root pair at ``-sigma ± jω`` (the
         seed's choice). ``"interior"``: along the region's mid-line (see
-        ``_interior_points``). Or explicit pairs.
+        ``_interior_points``). ``"pareto"``: evenly in J along the front of
+        J against load IAE among the controllers that meet the measured
+        specification (without one, those of the sigma region). Or explicit
+        pairs.
     optimum : bool, default True
         Also add the marked extra candidate "opt": the least J over every
         stabilising PI whose measured response meets the settling time and
@@ -437,9 +448,10 @@ def catalogue(
     plant = _check_plant(plant)
     if isinstance(placement, str):
         n = integer(n, "n", minimum=1, maximum=MAX_CANDIDATES)
-        if placement not in ("boundary", "interior"):
+        if placement not in PLACEMENTS:
             raise ArgumentError(
-                f"placement: must be 'boundary', 'interior' or (kp, ki) pairs, got {placement!r}"
+                "placement: must be 'boundary', 'interior', 'pareto' or (kp, ki) pairs, "
+                f"got {placement!r}"
             )
     if progress is not None and not callable(progress):
         raise ArgumentTypeError(
@@ -450,13 +462,115 @@ def catalogue(
         overshoot = real_number(overshoot, "overshoot", minimum=0.0)
     w1 = _check_w1(w1, plant)
     reg = region(plant, sig, zeta=zeta)
-    if isinstance(placement, str):
-        if reg.empty:
-            raise ArgumentError(
-                f"sigma: no PI reaches sigma = {sig:.4g} for this plant (see hinfpi.max_decay)"
+    kind = placement if isinstance(placement, str) else "explicit"
+    if kind != "explicit" and reg.empty:
+        raise ArgumentError(
+            f"sigma: no PI reaches sigma = {sig:.4g} for this plant (see hinfpi.max_decay)"
+        )
+    measured = target is not None or overshoot is not None
+    note, opt = "", None
+    if optimum and not reg.empty:
+        opt, note = _optimum(plant, target, overshoot, None if measured else sig, zeta, w1)
+    trade = None
+    if measured or kind == "pareto":
+        # Measured bounds: every stabilising PI; else the sigma region.
+        base = region(plant, 0.0, zeta=zeta) if measured else reg
+        extra = None if opt is None else np.array([[opt.kp, opt.ki, opt.J, opt.load_iae]])
+        trade = tradeoff(
+            plant,
+            _padded(base.bounds if not base.empty else reg.window),
+            settling_time=target,
+            overshoot=overshoot,
+            sigma=0.0 if measured else sig,
+            zeta=zeta,
+            w1=w1,
+            plane=reg.window if measured else None,
+            extra=extra,
+        )
+    pts = _placement(reg, kind, placement, n, trade)
+    horizon = min(
+        max(default_horizon(plant, p[0], p[1]) for p in pts),
+        plant.delay + math.log(50.0 / 0.02) / sig,
+    )
+    if target is not None:
+        horizon = max(horizon, 1.5 * target)
+    jobs = [(f"C{k + 1}", kp, ki, s) for k, (kp, ki, s) in enumerate(pts)]
+    if opt is not None:
+        jobs.append(("opt", opt.kp, opt.ki, None))
+    done = []
+    for name, kp, ki, s in jobs:
+        done.append(_evaluate(plant, name, kp, ki, s, w1, horizon, (target, overshoot)))
+        if progress is not None:
+            progress(len(done), len(jobs))
+    best_of_all = done.pop() if opt is not None else None
+    return Catalogue(
+        plant,
+        sig,
+        zeta,
+        target,
+        rule,
+        w1,
+        kind,
+        reg,
+        tuple(done),
+        best_of_all,
+        overshoot,
+        note,
+        trade,
+    )
+
+
+def _optimum(
+    plant: Plant,
+    target: float | None,
+    overshoot: float | None,
+    sigma: float | None,
+    zeta: float | None,
+    w1: float,
+) -> tuple[Any, str]:
+    """(the optimum with its load IAE, "") or (None, why there is none)."""
+    from .optimize import optimize
+
+    try:
+        opt = optimize(
+            plant, settling_time=target, overshoot=overshoot, sigma=sigma, zeta=zeta, w1=w1
+        )
+    except SpecificationError as exc:
+        return None, str(exc)
+    iae = step_response(plant, opt.kp, opt.ki, input="load").iae
+    return _WithIae(opt.kp, opt.ki, opt.J, iae), ""
+
+
+@dataclass(frozen=True)
+class _WithIae:
+    kp: float
+    ki: float
+    J: float
+    load_iae: float
+
+
+def _placement(
+    reg: Region,
+    kind: str,
+    placement: Any,
+    n: int,
+    trade: Tradeoff | None,
+) -> list[tuple[float, float, complex | None]]:
+    """The candidates' (kp, ki, root on the edge or None), by kp."""
+    if kind == "boundary":
+        pts = _boundary_points(reg, n)
+    elif kind == "interior":
+        pts = _interior_points(reg, n)
+    elif kind == "pareto":
+        pts = [] if trade is None else [(a, b, None) for a, b in spread(trade.front, n)]
+        if not pts:
+            raise SpecificationError(
+                "placement: no controller of the map meets the specification, there is no "
+                "front to place on",
+                math.inf,
+                math.nan,
+                math.nan,
             )
-        pts = _boundary_points(reg, n) if placement == "boundary" else _interior_points(reg, n)
-        kind = placement
     else:
         try:
             pairs = [(real_number(a, "kp"), real_number(b, "ki")) for a, b in placement]
@@ -467,41 +581,9 @@ def catalogue(
         if not pairs:
             raise ArgumentError("placement: needs at least one (kp, ki) pair")
         pts = [(a, b, None) for a, b in pairs]
-        kind = "explicit"
-    pts = sorted(pts, key=lambda p: p[0])
-    horizon = min(
-        max(default_horizon(plant, p[0], p[1]) for p in pts),
-        plant.delay + math.log(50.0 / 0.02) / sig,
-    )
-    if target is not None:
-        horizon = max(horizon, 1.5 * target)
-    jobs = [(f"C{k + 1}", kp, ki, s) for k, (kp, ki, s) in enumerate(pts)]
-    note = ""
-    with_opt = False
-    if optimum and not reg.empty:
-        from .optimize import optimize
+    return sorted(pts, key=lambda p: p[0])
 
-        measured = target is not None or overshoot is not None
-        try:
-            opt = optimize(
-                plant,
-                settling_time=target,
-                overshoot=overshoot,
-                sigma=None if measured else sig,
-                zeta=zeta,
-                w1=w1,
-            )
-        except SpecificationError as exc:
-            note = str(exc)
-        else:
-            jobs.append(("opt", opt.kp, opt.ki, None))
-            with_opt = True
-    done = []
-    for name, kp, ki, s in jobs:
-        done.append(_evaluate(plant, name, kp, ki, s, w1, horizon, (target, overshoot)))
-        if progress is not None:
-            progress(len(done), len(jobs))
-    best_of_all = done.pop() if with_opt else None
-    return Catalogue(
-        plant, sig, zeta, target, rule, w1, kind, reg, tuple(done), best_of_all, overshoot, note
-    )
+
+def _padded(bounds: tuple[float, float, float, float], pad: float = 0.02) -> tuple[float, ...]:
+    x0, x1, y0, y1 = bounds
+    return (x0 - pad * (x1 - x0), x1 + pad * (x1 - x0), y0 - pad * (y1 - y0), y1 + pad * (y1 - y0))

@@ -119,10 +119,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     d.add_argument(
         "--placement",
-        choices=("boundary", "interior"),
+        choices=("boundary", "interior", "pareto"),
         default="boundary",
-        help="on the complex-root boundary (a root pair at -sigma +- jw; the seed's) or on the "
-        "region's mid-line",
+        help="on the complex-root boundary (a root pair at -sigma +- jw; the seed's), on the "
+        "region's mid-line, or along the front of J against load IAE among the controllers "
+        "that meet the measured specification",
     )
     d.add_argument("--out", default="hinfpi-report", help="output folder (default hinfpi-report)")
     r = sub.add_parser(

@@ -18,6 +18,7 @@ __all__ = [
     "plot_disturbance",
     "plot_criterion",
     "plot_bode",
+    "plot_tradeoff",
 ]
 
 
@@ -132,12 +133,86 @@ def plot_region(cat: Catalogue, ax: Any = None) -> Any:
             mfc="gold",
             ls="none",
             zorder=7,
-            label=f"optimum over the region (kp={o.kp:.4g}, ki={o.ki:.4g}, J={o.J:.4g})",
+            label=(
+                f"least J that meets the measured spec (kp={o.kp:.4g}, ki={o.ki:.4g}, J={o.J:.4g})"
+                if cat.settling_time is not None or cat.overshoot is not None
+                else f"optimum over the region (kp={o.kp:.4g}, ki={o.ki:.4g}, J={o.J:.4g})"
+            ),
         )
+    _measured_contour(cat, ax)
+    for c in cat.candidates:
+        if not c.meets:
+            ax.plot(c.kp, c.ki, "x", color="tab:red", ms=11, mew=2, zorder=6)
+    if any(not c.meets for c in cat.candidates):
+        ax.plot([], [], "x", color="tab:red", ms=9, mew=2, label="misses the measured spec")
     label_plane(ax, reg.window)
     ax.axhline(0, color="grey", lw=0.6)
     ax.set_title(f"Parameter plane: every root in Re s < -σ ({_spec(cat)})")
     ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def _measured_words(cat: Catalogue) -> str:
+    parts = []
+    if cat.settling_time is not None:
+        parts.append(f"$T_s \\leq$ {cat.settling_time:.4g}")
+    if cat.overshoot is not None:
+        parts.append(f"overshoot $\\leq$ {cat.overshoot:.3g} %")
+    return ", ".join(parts)
+
+
+def _measured_contour(cat: Catalogue, ax: Any) -> None:
+    """The set whose simulated responses meet the measured specification
+    (from the catalogue's time sweep), outlined and hatched."""
+    tr = cat.tradeoff
+    if tr is None or tr.plane is None or (tr.settling_time is None and tr.overshoot is None):
+        return
+    m = tr.plane
+    inside = tr.plane_feasible().astype(float)
+    if not inside.any():
+        return
+    ax.contourf(m.kp, m.ki, inside, levels=[0.5, 1.5], colors="none", hatches=["///"])
+    ax.contour(m.kp, m.ki, inside, levels=[0.5], colors="tab:purple", linewidths=1.6)
+    ax.plot([], [], color="tab:purple", lw=1.6, label=f"measured: {_measured_words(cat)}")
+
+
+def plot_tradeoff(cat: Catalogue, ax: Any = None) -> Any:
+    """Robustness against load rejection: J and load IAE of the controllers
+    that meet the specification (grey), their Pareto front, and the
+    candidates."""
+    fig, ax = _axes(ax)
+    tr = cat.tradeoff
+    if tr is not None:
+        ok = tr.feasible & np.isfinite(tr.J) & np.isfinite(tr.measured.load_iae)
+        ax.plot(
+            tr.J[ok],
+            tr.measured.load_iae[ok],
+            ".",
+            color="0.75",
+            ms=3,
+            label="controllers that meet the specification",
+        )
+        if len(tr.front):
+            ax.plot(tr.front[:, 2], tr.front[:, 3], "-", color="black", lw=1.5, label="front")
+    for c, col in zip(cat.candidates, _colors(len(cat.candidates)), strict=True):
+        ax.plot(
+            c.J,
+            c.load.iae,
+            "o" if c.meets else "x",
+            color=col,
+            mec="black",
+            ms=8,
+            mew=1 if c.meets else 2,
+            zorder=5,
+        )
+        ax.annotate(c.name, (c.J, c.load.iae), textcoords="offset points", xytext=(6, 4))
+    if cat.optimum is not None:
+        o = cat.optimum
+        ax.plot(o.J, o.load.iae, "D", color="black", mfc="gold", ms=9, zorder=6, label="opt")
+    ax.set_xlabel("J (robustness: lower is better)")
+    ax.set_ylabel("load IAE (unit load step: lower is better)")
+    ax.set_title(f"Robustness against load rejection ({_spec(cat)})")
+    ax.legend(fontsize=8)
     return fig
 
 

@@ -10,7 +10,14 @@ from pathlib import Path
 from typing import Any
 
 from .catalogue import Catalogue
-from .plots import plot_bode, plot_criterion, plot_disturbance, plot_reference, plot_region
+from .plots import (
+    plot_bode,
+    plot_criterion,
+    plot_disturbance,
+    plot_reference,
+    plot_region,
+    plot_tradeoff,
+)
 
 __all__ = ["write_report", "FIGURES"]
 
@@ -30,6 +37,12 @@ FIGURES = (
     ),
     ("disturbance", plot_disturbance, "Responses to a unit load step at the plant input."),
     ("criterion", plot_criterion, "The criterion J for each candidate."),
+    (
+        "tradeoff",
+        plot_tradeoff,
+        "Robustness (J) against load rejection (IAE of a unit load step): the controllers "
+        "that meet the specification as measured, their Pareto front and the candidates.",
+    ),
     ("bode", plot_bode, "Bode diagram of the recommended loop with its gain and phase margins."),
 )
 

@@ -1,0 +1,204 @@
+"""time_sweep against what a user would write, measured side by side in one run.
+
+    python benches/bench_timesweep.py [--n 100] [--control 12] [--big 0]
+
+On the CSTR with the exact delay, over a 400 s horizon, reference and load steps:
+
+* hinfpi.time_sweep on an n x n grid of the stability region (t = 400);
+* a loop of python-control's step_response on a Pade(10) model of the delay,
+  reference and load, per controller (timed on --control controllers);
+* a numpy RK4 vectorised over all controllers at once (both steps stacked),
+  a delay buffer with linear interpolation, step delay/16: the strong baseline.
+
+Ratios are controllers per second against controllers per second. Each
+method's settling time is compared with a fine solve (time_sweep, 20000 steps)
+on a few controllers, so speed is not bought with accuracy. --big N also runs
+an N x N sweep in a subprocess and reports its peak memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import control
+import numpy as np
+
+import hinfpi
+from hinfpi.timesweep import measure_pairs
+
+HORIZON = 400.0
+BAND = 0.02
+
+
+def grid(plant, n):
+    x0, x1, y0, y1 = hinfpi.region(plant, 0.0).bounds
+    kp, ki = np.linspace(x0, x1, n + 2)[1:-1], np.linspace(y0, y1, n + 2)[1:-1]
+    return kp, ki
+
+
+def last_exit(t, y, fin, lim):
+    out = np.flatnonzero(np.abs(y - fin) > lim)
+    if len(out) == 0:
+        return 0.0
+    k = out[-1]
+    if k == len(t) - 1:
+        return np.inf
+    a, b = abs(y[k] - fin), abs(y[k + 1] - fin)
+    return t[k] + (a - lim) * (t[k + 1] - t[k]) / (a - b)
+
+
+def control_loop(plant, kp, ki):
+    """Per controller: python-control on the Pade(10) model, both steps."""
+    model = plant.approximate(hinfpi.Pade(10))
+    g = control.tf(model.num, model.den)
+    t = np.linspace(0.0, HORIZON, 4001)
+    out = []
+    for p, i in zip(kp, ki, strict=True):
+        c = control.tf([p, i], [1.0, 0.0])
+        yr = np.squeeze(control.step_response(control.feedback(c * g, 1), t).outputs)
+        yd = np.squeeze(control.step_response(control.feedback(g, c), t).outputs)
+        out.append((last_exit(t, yr, 1.0, BAND), np.abs(yd).max()))
+    return np.array(out)
+
+
+def numpy_rk4(plant, kp, ki, per_delay=16):
+    """All controllers at once: reference and load stacked, RK4 with the
+    delayed input linearly interpolated from a ring buffer; settling times
+    tracked as the run goes."""
+    a, b, c, _ = control.ssdata(control.tf2ss(plant.num, plant.den))
+    b, c = b.ravel(), c.ravel()
+    p = np.concatenate([kp, kp])
+    i = np.concatenate([ki, ki])
+    r = np.concatenate([np.ones_like(kp), np.zeros_like(kp)])
+    d = 1.0 - r
+    m = len(p)
+    h = plant.delay / per_delay
+    n = int(round(HORIZON / h))
+    x = np.zeros((len(b), m))
+    z = np.zeros(m)
+    ring = np.zeros((per_delay + 1, m))
+    last_out = np.zeros(m)
+    prev_dev = np.zeros(m)
+    peak = np.zeros(m)
+    for k in range(n + 1):
+        y = c @ x
+        ring[k % (per_delay + 1)] = p * (r - y) + i * z + d
+        dev = np.abs(y - 1.0)
+        out = dev > BAND
+        # Linear interpolation of the exit between the last out sample and this one.
+        exits = ~out & (prev_dev > BAND)
+        last_out = np.where(exits, (k - 1) * h + (prev_dev - BAND) * h / (prev_dev - dev), last_out)
+        last_out = np.where(out, np.inf, last_out)
+        prev_dev = dev
+        peak = np.maximum(peak, np.abs(y))
+        if k == n:
+            break
+        if k >= per_delay:
+            w0 = ring[(k - per_delay) % (per_delay + 1)]
+            w1 = ring[(k - per_delay + 1) % (per_delay + 1)]
+        else:
+            w0 = w1 = np.zeros(m)
+        wm = 0.5 * (w0 + w1)
+        k1 = a @ x + np.outer(b, w0)
+        k2 = a @ (x + h / 2 * k1) + np.outer(b, wm)
+        k3 = a @ (x + h / 2 * k2) + np.outer(b, wm)
+        k4 = a @ (x + h * k3) + np.outer(b, w1)
+        l1 = r - c @ x
+        l2 = r - c @ (x + h / 2 * k1)
+        l3 = r - c @ (x + h / 2 * k2)
+        l4 = r - c @ (x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        z = z + h / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
+    half = len(kp)
+    return np.column_stack([last_out[:half], peak[half:]])
+
+
+def big(n):
+    """Peak memory of an n x n time_sweep, in a fresh process."""
+    script = (
+        "import resource, time, numpy as np, hinfpi\n"
+        "p = hinfpi.examples.cstr(); x0, x1, y0, y1 = hinfpi.region(p, 0.0).bounds\n"
+        f"kp, ki = np.linspace(x0, x1, {n}), np.linspace(y0, y1, {n})\n"
+        "t = time.perf_counter()\n"
+        "ts = hinfpi.time_sweep(p, kp, ki, max_horizon=2000.0)\n"
+        "dt = time.perf_counter() - t\n"
+        "rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
+        "print(dt, rss, int(ts.stable.sum()))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    dt, rss, stable = out.stdout.split()
+    return float(dt), float(rss), int(stable)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=100, help="grid side of the time_sweep")
+    ap.add_argument("--control", type=int, default=12, help="controllers for python-control")
+    ap.add_argument("--big", type=int, default=0, help="also an N x N sweep: time and memory")
+    args = ap.parse_args()
+    plant = hinfpi.examples.cstr()
+    kp, ki = grid(plant, args.n)
+    gp, gi = np.meshgrid(kp, ki)
+    stable = hinfpi.contains(plant, gp, gi)
+    sp, si = gp[stable], gi[stable]
+
+    hinfpi.time_sweep(plant, kp[:4], ki[:4], t=HORIZON)  # warm up
+    t = time.perf_counter()
+    ts = hinfpi.time_sweep(plant, kp, ki, t=HORIZON)
+    t_ours = time.perf_counter() - t
+    ours_rate = ts.stable.sum() / t_ours
+
+    rng = np.random.default_rng(0)
+    pick = rng.choice(len(sp), size=min(args.control, len(sp)), replace=False)
+    t = time.perf_counter()
+    ctrl = control_loop(plant, sp[pick], si[pick])
+    control_rate = len(pick) / (time.perf_counter() - t)
+
+    t = time.perf_counter()
+    rk = numpy_rk4(plant, sp, si)
+    numpy_rate = len(sp) / (time.perf_counter() - t)
+
+    # Accuracy against a fine solve on the controllers python-control ran.
+    fine = measure_pairs(plant, sp[pick], si[pick], t=HORIZON, steps=20000)["settling_time"]
+    mine = measure_pairs(plant, sp[pick], si[pick], t=HORIZON)["settling_time"]
+    finite = np.isfinite(fine)
+
+    def err(x):
+        return float(np.max(np.abs(x[finite] - fine[finite]) / fine[finite]))
+
+    result = {
+        "plant": "cstr, exact delay",
+        "horizon": HORIZON,
+        "controllers": int(ts.stable.sum()),
+        "cores": os.cpu_count(),
+        "time_sweep_controllers_per_s": round(ours_rate),
+        "control_pade10_controllers_per_s": round(control_rate, 1),
+        "numpy_rk4_controllers_per_s": round(numpy_rate),
+        "ratio_vs_control": round(ours_rate / control_rate),
+        "ratio_vs_numpy_rk4": round(ours_rate / numpy_rate, 1),
+        "settling_rel_error": {
+            "time_sweep": err(mine),
+            "control_pade10": err(ctrl[:, 0]),
+            "numpy_rk4": err(rk[pick, 0]),
+        },
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+    if args.big:
+        dt, rss, n_stable = big(args.big)
+        result[f"big_{args.big}x{args.big}"] = {
+            "seconds": round(dt, 1),
+            "stable": n_stable,
+            "controllers_per_s": round(n_stable / dt),
+            "peak_rss_mb": round(rss),
+        }
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
