@@ -92,3 +92,24 @@ def test_keys_add_and_save(ex, tmp_path):
     assert kps == pytest.approx(sorted(p for p, _ in ex.added))
     _key(ex, "c")
     assert ex.added == []
+
+
+def test_measured_settling_contour_follows_the_slider(ex):
+    import math
+
+    def contour_paths():
+        # The plane's outlines: the measured contour among them.
+        sets = [c for c in ex.ax_plane.collections if c.get_edgecolor().size]
+        return [p for c in sets for p in c.get_paths() if len(p.vertices) > 2]
+
+    ts = math.log(50) / ex.sigma
+    want = hinfpi.time_sweep(ex.plant, ex.measured.kp, ex.measured.ki, max_horizon=1e9)
+    inside = want.meets(ts)
+    # The explorer's map is cut at a long horizon: it agrees with the uncut
+    # one wherever that one meets Ts (a cut can only miss a late exit).
+    assert np.all(ex.measured.meets(ts)[inside])
+    assert contour_paths() and "measured Ts" in ex.ax_plane.get_title()
+    before = ex.measured.meets(ts).sum()
+    ex.slider.set_val(0.5 * ex.sigma)
+    assert ex.measured.meets(math.log(50) / ex.sigma).sum() > before
+    assert f"{math.log(50) / ex.sigma:.3g}" in ex.ax_plane.get_title()

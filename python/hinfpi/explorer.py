@@ -31,6 +31,7 @@ from .region import _check_plant, region
 from .responses import step_response
 from .roots import max_decay
 from .sweep import sweep
+from .timesweep import time_sweep
 
 __all__ = ["Explorer", "explore"]
 
@@ -63,6 +64,16 @@ class Explorer:
         if not reach > 0:
             raise ArgumentError("plant: no PI stabilises it, there is nothing to explore")
         self.window = region(plant, 0.0, zeta=zeta).window
+        # The measured responses do not depend on sigma: one map, whose
+        # contour at Ts = ln(50)/sigma follows the slider. Loops slower than
+        # 10 times the longest Ts the slider offers are cut there.
+        kp0, kp1, ki0, ki1 = self.window
+        self.measured = time_sweep(
+            plant,
+            np.linspace(kp0, kp1, grid),
+            np.linspace(ki0, ki1, grid),
+            max_horizon=10.0 * math.log(50.0) / (0.05 * reach),
+        )
         self.fig = plt.figure(figsize=(13, 7.5), layout="constrained")
         gs = self.fig.add_gridspec(3, 2, width_ratios=(1.35, 1.0))
         self.ax_plane = self.fig.add_subplot(gs[:, 0])
@@ -125,6 +136,11 @@ class Explorer:
                 ax.plot(c[:, 0], c[:, 1], color="white", lw=0.8)
             if curves:
                 ax.annotate(f"{m:g}", curves[0][len(curves[0]) // 2], color="white", fontsize=8)
+        sigma = self.sigma
+        if sigma > 0:
+            inside = self.measured.meets(math.log(50.0) / sigma).astype(float)
+            if 0 < inside.sum() < inside.size:
+                ax.contour(sw.kp, sw.ki, inside, levels=[0.5], colors="magenta", linewidths=1.5)
         if sw.best is not None:
             mark_best(ax, sw.best.kp, sw.best.ki)
         for p, i in self.added:
@@ -132,9 +148,9 @@ class Explorer:
         if self.selected is not None:
             ax.plot(*self.selected, "+", ms=16, mew=2, color="red")
         label_plane(ax, self.window)
-        sigma = self.sigma
         ax.set_title(
-            f"J over Re s < -{sigma:.4g} (Ts ≈ {math.log(50) / sigma:.3g})"
+            f"J over Re s < -{sigma:.4g} (Ts ≈ {math.log(50) / sigma:.3g}); magenta: "
+            f"measured Ts ≤ {math.log(50) / sigma:.3g}"
             if sigma > 0
             else "J over the stability region"
         )
