@@ -112,6 +112,23 @@ impl RootFinder {
         poly::roots(&ws.coeffs, &mut ws.roots, warm);
     }
 
+    /// The loop's roots for time scales, not a certificate: those of its
+    /// Padé model with a delay (right for the slow roots that set a
+    /// response's horizon), the exact ones without.
+    pub fn model_roots<'w>(&self, kp: f64, ki: f64, ws: &'w mut Workspace) -> &'w [C] {
+        match &self.model {
+            Some(m) => {
+                m.coeffs_into(kp, ki, &mut ws.coeffs);
+                poly::roots(&ws.coeffs, &mut ws.pade, true);
+                &ws.pade
+            }
+            None => {
+                self.rational_roots(kp, ki, ws, true);
+                &ws.roots
+            }
+        }
+    }
+
     /// True when every closed-loop root is shown to lie strictly left of
     /// Re s = x; false when one lies on or right of it, or when that cannot
     /// be excluded in double precision.

@@ -106,6 +106,15 @@ impl Stability {
         }
     }
 
+    /// The finder of the loop `holds` judges.
+    pub(crate) fn finder(&self, ki: f64) -> &RootFinder {
+        if ki == 0.0 {
+            &self.p
+        } else {
+            self.pi.finder()
+        }
+    }
+
     /// `abscissa`: the PI loop's certified abscissa if known (else NaN).
     pub(crate) fn holds(&self, kp: f64, ki: f64, abscissa: f64, ws: &mut Workspace) -> bool {
         if ki == 0.0 {

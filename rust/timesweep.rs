@@ -655,13 +655,20 @@ impl Simulator<'_> {
 }
 
 /// The fastest closed-loop root that still shapes the response: the largest
-/// modulus among the found roots decaying at most 20 times faster than the
+/// modulus among the roots decaying at most 20 times faster than the
 /// slowest (the rise is made of those; a stiff plant pole far beyond them
-/// leaves a residue too small to resolve).
-fn dominant_speed(roots: &[C], abscissa: f64) -> f64 {
+/// leaves a residue too small to resolve) and, with a delay, below π/delay:
+/// a stable loop oscillates below its ultimate frequency, and the chain of
+/// roots beyond carries little (the Padé model's are not even those roots).
+fn dominant_speed(roots: &[C], abscissa: f64, delay: f64) -> f64 {
+    let top = if delay > 0.0 {
+        std::f64::consts::PI / delay
+    } else {
+        f64::INFINITY
+    };
     roots
         .iter()
-        .filter(|z| z.re >= 20.0 * abscissa)
+        .filter(|z| z.re >= 20.0 * abscissa && z.norm() <= top)
         .map(|z| z.norm())
         .fold(0.0, f64::max)
 }
@@ -708,12 +715,21 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
             format!("must lie in [2, {MAX_STEPS}], got {steps}"),
         ));
     }
-    // Stability by the certified count; each stable loop's decay and speed.
+    // Stability by the certified count. A horizon and a step need only time
+    // scales: the model's roots, or the certified ones where the model
+    // disagrees with the verdict (a model root right of the axis).
     let stab = Stability::new(plant)?;
     let roots = crate::map_pairs(kp, ki, |p, i, ws| {
+        if !stab.holds(p, i, f64::NAN, ws) {
+            return (false, f64::NAN, 0.0);
+        }
+        let model = stab.finder(i).model_roots(p, i, ws);
+        let a = model.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+        if a < 0.0 {
+            return (true, a, dominant_speed(model, a, plant.delay()));
+        }
         let a = stab.abscissa(p, i, ws);
-        let speed = dominant_speed(&ws.roots, a);
-        (stab.holds(p, i, a, ws), a, speed)
+        (true, a, dominant_speed(&ws.roots, a, plant.delay()))
     })?;
     let rule = (50.0 / band).ln();
     let own = |a: f64| {
