@@ -447,21 +447,22 @@ fn run_delay(
     let mut zeta = 0.0; // ∫y; the controller's integral state is -zeta.
     let mut dv_kink = 0.0;
     let mut w_left = 0.0;
+    let dot = |r: &[f64], x: &[f64]| r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
+    let wrap = |i: usize| if i >= ring { i - ring } else { i };
+    // Ring slots of t_k, t_{k-lag} and t_{k-lag+1} (ring = lag + 1), kept
+    // without a division per step.
+    let mut now = 0;
     for k in 0..=steps {
-        let dot = |r: &[f64], x: &[f64]| r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
+        let (old, next) = (wrap(now + 1), wrap(now + 2));
         let y = dot(&st.c, &sc.x);
         let cax = dot(&st.ca, &sc.x);
         // The plant sees v(t - τ): rest before the step, v(0+) from t = τ on.
-        let w0 = if k >= lag {
-            sc.v[(k - lag) % ring]
-        } else {
-            0.0
-        };
+        let w0 = if k >= lag { sc.v[old] } else { 0.0 };
         let right = cax + st.cb * w0;
         let left = cax + st.cb * w_left;
         // u = -kp y + ki z, z = -ζ; v = u + d; v' = -kp y' - ki y.
-        sc.v[k % ring] = -kp * y - ki * zeta + 1.0;
-        sc.dv[k % ring] = -kp * right - ki * y;
+        sc.v[now] = -kp * y - ki * zeta + 1.0;
+        sc.dv[now] = -kp * right - ki * y;
         if k == lag {
             // v' just before τ, where the plant still saw rest.
             dv_kink = -kp * left - ki * y;
@@ -479,27 +480,26 @@ fn run_delay(
             break;
         }
         let q = if k >= lag {
-            let j = k - lag;
-            let s1 = if j + 1 == lag {
+            let s1 = if k + 1 == 2 * lag {
                 dv_kink
             } else {
-                sc.dv[(j + 1) % ring]
+                sc.dv[next]
             };
-            [sc.v[j % ring], sc.dv[j % ring], sc.v[(j + 1) % ring], s1]
+            [sc.v[old], sc.dv[old], sc.v[next], s1]
         } else {
             [0.0; 4]
         };
         w_left = q[2];
         for i in 0..n {
             let row = &st.phi[i * n..(i + 1) * n];
-            sc.nx[i] = dot(row, &sc.x)
-                + st.gam[0][i] * q[0]
-                + st.gam[1][i] * q[1]
-                + st.gam[2][i] * q[2]
-                + st.gam[3][i] * q[3];
+            // The input's part does not wait for x: off the critical path.
+            let input = (st.gam[0][i] * q[0] + st.gam[1][i] * q[1])
+                + (st.gam[2][i] * q[2] + st.gam[3][i] * q[3]);
+            sc.nx[i] = dot(row, &sc.x) + input;
         }
         zeta += dot(&st.int_x, &sc.x) + dot(&st.int_q, &q);
         std::mem::swap(&mut sc.x, &mut sc.nx);
+        now = wrap(now + 1);
     }
 }
 
