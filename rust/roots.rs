@@ -22,7 +22,7 @@ use num_complex::Complex64 as C;
 /// Walk steps all the counts of one bisection may take (~0.1 s).
 const BISECTION_STEPS: usize = 2_000_000;
 /// Padé order of the model whose roots seed Newton on delay loops.
-const PADE_ORDER: usize = 4;
+pub(crate) const PADE_ORDER: usize = 4;
 /// Certificates are first tried at α + ε with ε this fraction of the
 /// roots' scale, then at 100×, 10⁴× and 10⁶× that: a cluster of k roots is
 /// only defined to eps^(1/k), and no line closer to it can be certified.

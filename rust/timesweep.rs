@@ -10,8 +10,11 @@
 //! x_{k+1} = Φ x_k + Σ Γ_i q_i with q = (v_j, v'_j, v_{j+1}, v'_{j+1}),
 //! fourth order as in `sim`, a few dozen flops per step. Without a delay the
 //! loop is rational and each controller is discretised exactly once.
+use crate::charpoly::CharPoly;
 use crate::error::{Error, Result};
 use crate::plant::Plant;
+use crate::poly;
+use crate::roots::PADE_ORDER;
 use crate::sim::{closed_loop, realise, Input};
 use crate::sweep::Stability;
 use nalgebra::{DMatrix, DVector};
@@ -73,54 +76,118 @@ pub struct Timing {
     pub cap: Option<f64>,
 }
 
-/// A cubic on [t0, t0 + h] from end values and end slopes.
+/// A quintic on [t0, t0 + h] from end values, slopes and curvatures
+/// (Hermite): error ~(ωh)⁶/46080 of a mode of frequency ω.
 #[derive(Debug, Clone, Copy, Default)]
 struct Seg {
     t0: f64,
     h: f64,
     y0: f64,
     d0: f64,
+    e0: f64,
     y1: f64,
     d1: f64,
+    e1: f64,
 }
 
+/// Gauss–Legendre nodes and weights on [0, 1]: exact for quintics.
+const GAUSS: [(f64, f64); 3] = [
+    (0.112_701_665_379_258_3, 5.0 / 18.0),
+    (0.5, 8.0 / 18.0),
+    (0.887_298_334_620_741_7, 5.0 / 18.0),
+];
+
 impl Seg {
-    fn at(&self, theta: f64) -> f64 {
-        let e = 1.0 - theta;
-        let (s0, s1) = (self.h * self.d0, self.h * self.d1);
-        self.y0 * (1.0 + 2.0 * theta) * e * e
-            + s0 * theta * e * e
-            + self.y1 * theta * theta * (3.0 - 2.0 * theta)
-            - s1 * theta * theta * e
+    /// Coefficients on the Hermite basis: values, h·slopes, h²·curvatures.
+    fn basis(&self) -> [f64; 6] {
+        let (h, h2) = (self.h, self.h * self.h);
+        [
+            self.y0,
+            h * self.d0,
+            h2 * self.e0,
+            h2 * self.e1,
+            h * self.d1,
+            self.y1,
+        ]
     }
 
-    /// The time in (θ0·h, h) after t0 where g(y) changes sign (it has one
-    /// sign at θ0, the other at the end): bisection on the cubic, to rounding.
-    fn crossing(&self, theta0: f64, g: impl Fn(f64) -> f64) -> f64 {
-        let (mut lo, mut hi) = (theta0, 1.0);
-        let positive = g(self.at(theta0)) > 0.0;
-        for _ in 0..60 {
+    fn at(&self, t: f64) -> f64 {
+        let [p0, m0, a0, a1, m1, p1] = self.basis();
+        let (t2, t3) = (t * t, t * t * t);
+        let (t4, t5) = (t3 * t, t3 * t2);
+        p0 * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
+            + m0 * (t - 6.0 * t3 + 8.0 * t4 - 3.0 * t5)
+            + a0 * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5)
+            + a1 * 0.5 * (t3 - 2.0 * t4 + t5)
+            + m1 * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5)
+            + p1 * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
+    }
+
+    /// d/dθ of `at`.
+    fn slope(&self, t: f64) -> f64 {
+        let [p0, m0, a0, a1, m1, p1] = self.basis();
+        let (t2, t3, t4) = (t * t, t * t * t, t * t * t * t);
+        p0 * (-30.0 * t2 + 60.0 * t3 - 30.0 * t4)
+            + m0 * (1.0 - 18.0 * t2 + 32.0 * t3 - 15.0 * t4)
+            + a0 * (t - 4.5 * t2 + 6.0 * t3 - 2.5 * t4)
+            + a1 * (1.5 * t2 - 4.0 * t3 + 2.5 * t4)
+            + m1 * (-12.0 * t2 + 28.0 * t3 - 15.0 * t4)
+            + p1 * (30.0 * t2 - 60.0 * t3 + 30.0 * t4)
+    }
+
+    /// The θ in (θ0, θ1) where g changes sign from its sign at θ0:
+    /// `iterations` bisections.
+    fn root(theta0: f64, theta1: f64, iterations: usize, g: impl Fn(f64) -> f64) -> f64 {
+        let (mut lo, mut hi) = (theta0, theta1);
+        let positive = g(lo) > 0.0;
+        for _ in 0..iterations {
             let mid = 0.5 * (lo + hi);
-            if (g(self.at(mid)) > 0.0) == positive {
+            if (g(mid) > 0.0) == positive {
                 lo = mid;
             } else {
                 hi = mid;
             }
         }
-        self.t0 + 0.5 * (lo + hi) * self.h
+        0.5 * (lo + hi)
+    }
+
+    /// The time in (θ0·h, h) after t0 where g(y) changes sign (it has one
+    /// sign at θ0, the other at the end).
+    fn crossing(&self, theta0: f64, g: impl Fn(f64) -> f64) -> f64 {
+        self.t0 + Seg::root(theta0, 1.0, 55, |t| g(self.at(t))) * self.h
+    }
+
+    /// Where `f` changes sign inside (0, 1), on four subintervals: a step
+    /// resolves the relevant modes, so it holds one extremum or crossing,
+    /// seldom two. The values found are second order in θ's error: 30
+    /// bisections.
+    fn sign_changes(f: impl Fn(f64) -> f64) -> impl Iterator<Item = f64> {
+        let mut out = [f64::NAN; 4];
+        let mut prev = (0.0, f(0.0));
+        for (k, slot) in out.iter_mut().enumerate() {
+            let t = (k + 1) as f64 / 4.0;
+            let v = f(t);
+            if (prev.1 > 0.0) != (v > 0.0) && prev.1 != 0.0 {
+                *slot = Seg::root(prev.0, t, 30, &f);
+            }
+            prev = (t, v);
+        }
+        out.into_iter().filter(|t| !t.is_nan())
     }
 
     fn negated(&self) -> Seg {
         Seg {
             y0: -self.y0,
             d0: -self.d0,
+            e0: -self.e0,
             y1: -self.y1,
             d1: -self.d1,
+            e1: -self.e1,
             ..*self
         }
     }
 
-    /// The cubic of y - f.
+    /// The quintic of y - f.
     fn shifted(&self, f: f64) -> Seg {
         Seg {
             y0: self.y0 - f,
@@ -129,64 +196,56 @@ impl Seg {
         }
     }
 
-    /// Largest value of the cubic on the step, and where (θ).
+    /// Largest value of the quintic on the step, and where (θ).
     fn argmax(&self) -> (f64, f64) {
-        let (s0, s1) = (self.h * self.d0, self.h * self.d1);
-        // p'(θ) = a θ² + b θ + c.
-        let a = 6.0 * (self.y0 - self.y1) + 3.0 * (s0 + s1);
-        let b = -6.0 * (self.y0 - self.y1) - 4.0 * s0 - 2.0 * s1;
-        let c = s0;
-        let mut best = if self.y0 >= self.y1 {
+        let ends = if self.y0 >= self.y1 {
             (0.0, self.y0)
         } else {
             (1.0, self.y1)
         };
-        let mut try_at = |th: f64| {
-            if th > 0.0 && th < 1.0 && self.at(th) > best.1 {
-                best = (th, self.at(th));
-            }
-        };
-        if a.abs() < 1e-300 {
-            if b != 0.0 {
-                try_at(-c / b);
-            }
-        } else {
-            let disc = b * b - 4.0 * a * c;
-            if disc >= 0.0 {
-                let r = disc.sqrt();
-                try_at((-b + r) / (2.0 * a));
-                try_at((-b - r) / (2.0 * a));
-            }
-        }
-        best
+        Seg::sign_changes(|t| self.slope(t))
+            .map(|t| (t, self.at(t)))
+            .fold(ends, |best, c| if c.1 > best.1 { c } else { best })
     }
 
     fn max(&self) -> f64 {
         self.argmax().1
     }
 
-    /// ∫|y| over the step: exact for the cubic without a sign change
-    /// (trapezoid plus the end-slope correction), split at the linear
-    /// zero otherwise.
+    /// ∫|y| over the step, exact for the quintic: the closed form without a
+    /// sign change at the ends, else Gauss–Legendre on each signed piece.
     fn abs_integral(&self) -> f64 {
-        if self.y0 * self.y1 >= 0.0 {
-            let i =
-                self.h * (self.y0 + self.y1) / 2.0 + self.h * self.h * (self.d0 - self.d1) / 12.0;
-            i.abs()
-        } else {
-            let (a, b) = (self.y0.abs(), self.y1.abs());
-            self.h * (a * a + b * b) / (2.0 * (a + b))
+        if self.y0 * self.y1 > 0.0 {
+            let [p0, m0, a0, a1, m1, p1] = self.basis();
+            let i = (p0 + p1) / 2.0 + (m0 - m1) / 10.0 + (a0 + a1) / 120.0;
+            return (self.h * i).abs();
         }
+        let mut cuts = vec![0.0];
+        cuts.extend(Seg::sign_changes(|t| self.at(t)));
+        cuts.push(1.0);
+        cuts.windows(2)
+            .map(|w| {
+                let len = w[1] - w[0];
+                let i: f64 = GAUSS
+                    .iter()
+                    .map(|(x, wt)| wt * self.at(w[0] + x * len))
+                    .sum();
+                (i * len).abs()
+            })
+            .sum::<f64>()
+            * self.h
     }
 }
 
-/// One sample of the load response: y_d, its slopes just after and just
-/// before the sample time, and ∫y_d.
+/// One sample of the load response: y_d, its first and second derivatives
+/// just after and just before the sample time, and ∫y_d.
 #[derive(Debug, Clone, Copy, Default)]
 struct Sample {
     y: f64,
     right: f64,
     left: f64,
+    right2: f64,
+    left2: f64,
     integral: f64,
 }
 
@@ -360,7 +419,9 @@ struct DelayStep {
     int_q: [f64; 4],
     c: Vec<f64>,
     ca: Vec<f64>,
+    ca2: Vec<f64>,
     cb: f64,
+    cab: f64,
     lag: usize,
 }
 
@@ -397,9 +458,15 @@ impl DelayStep {
         };
         let gam = std::array::from_fn(|q| (0..n).map(|i| col(i, q)).collect());
         let int_q = std::array::from_fn(|q| col(n, q));
-        let ca: Vec<f64> = (0..n)
-            .map(|j| (0..n).map(|i| c[i] * a[(i, j)]).sum())
-            .collect();
+        let times_a = |row: &[f64]| -> Vec<f64> {
+            (0..n)
+                .map(|j| (0..n).map(|i| row[i] * a[(i, j)]).sum())
+                .collect()
+        };
+        let c_row: Vec<f64> = c.iter().copied().collect();
+        let ca = times_a(&c_row);
+        let ca2 = times_a(&ca);
+        let cab = (0..n).map(|i| ca[i] * b[i]).sum();
         DelayStep {
             n,
             phi: (0..n * n).map(|k| e[(k / n, k % n)]).collect(),
@@ -407,8 +474,10 @@ impl DelayStep {
             int_x: (0..n).map(|j| e[(n, j)]).collect(),
             int_q,
             cb: c.dot(&b),
-            c: c.iter().copied().collect(),
+            c: c_row,
             ca,
+            ca2,
+            cab,
             lag,
         }
     }
@@ -446,7 +515,8 @@ fn run_delay(
     sc.dv.resize(ring, 0.0);
     let mut zeta = 0.0; // ∫y; the controller's integral state is -zeta.
     let mut dv_kink = 0.0;
-    let mut w_left = 0.0;
+    // The delayed input and its slope just before t_k (the last step's end).
+    let (mut w_left, mut dw_left) = (0.0, 0.0);
     let dot = |r: &[f64], x: &[f64]| r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
     let wrap = |i: usize| if i >= ring { i - ring } else { i };
     // Ring slots of t_k, t_{k-lag} and t_{k-lag+1} (ring = lag + 1), kept
@@ -456,10 +526,18 @@ fn run_delay(
         let (old, next) = (wrap(now + 1), wrap(now + 2));
         let y = dot(&st.c, &sc.x);
         let cax = dot(&st.ca, &sc.x);
+        let ca2x = dot(&st.ca2, &sc.x);
         // The plant sees v(t - τ): rest before the step, v(0+) from t = τ on.
-        let w0 = if k >= lag { sc.v[old] } else { 0.0 };
+        let (w0, dw0) = if k >= lag {
+            (sc.v[old], sc.dv[old])
+        } else {
+            (0.0, 0.0)
+        };
+        // y' = c(Ax + Bw), y'' = cA²x + cAB w + cB w'.
         let right = cax + st.cb * w0;
         let left = cax + st.cb * w_left;
+        let right2 = ca2x + st.cab * w0 + st.cb * dw0;
+        let left2 = ca2x + st.cab * w_left + st.cb * dw_left;
         // u = -kp y + ki z, z = -ζ; v = u + d; v' = -kp y' - ki y.
         sc.v[now] = -kp * y - ki * zeta + 1.0;
         sc.dv[now] = -kp * right - ki * y;
@@ -473,6 +551,8 @@ fn run_delay(
                 y,
                 right,
                 left,
+                right2,
+                left2,
                 integral: zeta,
             },
         );
@@ -489,7 +569,7 @@ fn run_delay(
         } else {
             [0.0; 4]
         };
-        w_left = q[2];
+        (w_left, dw_left) = (q[2], q[3]);
         for i in 0..n {
             let row = &st.phi[i * n..(i + 1) * n];
             // The input's part does not wait for x: off the critical path.
@@ -518,11 +598,12 @@ fn run_rational(
     let n = m.nrows() - 2;
     let phi = (&m * h).exp();
     let slope = m.transpose() * &oy;
+    let curvature = m.transpose() * &slope;
     let mut x = DVector::zeros(n + 2);
     x[n + 1] = 1.0;
     for k in 0..=steps {
         let y = oy.dot(&x);
-        let d = slope.dot(&x);
+        let (d, dd) = (slope.dot(&x), curvature.dot(&x));
         // z' = r - y with r = 0: ∫y = -z.
         visit(
             k,
@@ -530,6 +611,8 @@ fn run_rational(
                 y,
                 right: d,
                 left: d,
+                right2: dd,
+                left2: dd,
                 integral: -x[n],
             },
         );
@@ -597,32 +680,47 @@ impl Simulator<'_> {
         // control) the peak's exit rule does not hold: a second pass.
         let fd0 = if fd.is_finite() { fd } else { 0.0 };
         let mut lt = Tracker::new(fd0, None, band);
-        let seg = |k: usize, a: (f64, f64), b: (f64, f64)| Seg {
-            t0: (k - 1) as f64 * h,
-            h,
-            y0: a.0,
-            d0: a.1,
-            y1: b.0,
-            d1: b.1,
+        // The step from sample p to sample s: the load's quintic, and the
+        // reference's from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
+        // y_r'' = kp y_d'' + ki y_d').
+        let segs = |k: usize, p: &Sample, s: &Sample| {
+            let load = Seg {
+                t0: (k - 1) as f64 * h,
+                h,
+                y0: p.y,
+                d0: p.right,
+                e0: p.right2,
+                y1: s.y,
+                d1: s.left,
+                e1: s.left2,
+            };
+            let r = |y: f64, d: f64| scale * (kp * y + ki * d);
+            let reference = Seg {
+                y0: r(p.y, p.integral),
+                d0: r(p.right, p.y),
+                e0: r(p.right2, p.right),
+                y1: r(s.y, s.integral),
+                d1: r(s.left, s.y),
+                e1: r(s.left2, s.left),
+                ..load
+            };
+            (load, reference)
         };
-        let mut prev: Option<(Sample, f64)> = None;
+        let mut prev: Option<Sample> = None;
         self.run(kp, ki, (h, steps), sc, |k, s| {
-            // y_r = kp y_d + ki ∫y_d, y_r' = kp y_d' + ki y_d.
-            let yr = scale * (kp * s.y + ki * s.integral);
-            if let Some((p, pr)) = prev {
-                let r0 = scale * (kp * p.right + ki * p.y);
-                let r1 = scale * (kp * s.left + ki * s.y);
-                rt.step(k, &seg(k, (pr, r0), (yr, r1)), Some([0.1, 0.9]), false);
-                lt.step(k, &seg(k, (p.y, p.right), (s.y, s.left)), None, true);
+            if let Some(p) = prev {
+                let (load, reference) = segs(k, &p, &s);
+                rt.step(k, &reference, Some([0.1, 0.9]), false);
+                lt.step(k, &load, None, true);
             }
-            prev = Some((s, yr));
+            prev = Some(s);
         });
         if fd0 != 0.0 {
             let mut again = Tracker::new(fd0, Some(band * lt.peak), band);
             let mut prev: Option<Sample> = None;
             self.run(kp, ki, (h, steps), sc, |k, s| {
                 if let Some(p) = prev {
-                    again.step(k, &seg(k, (p.y, p.right), (s.y, s.left)), None, true);
+                    again.step(k, &segs(k, &p, &s).0, None, true);
                 }
                 prev = Some(s);
             });
@@ -654,24 +752,47 @@ impl Simulator<'_> {
     }
 }
 
-/// The fastest closed-loop root that still shapes the response: the largest
-/// modulus among the roots decaying at most 20 times faster than the
-/// slowest (the rise is made of those; a stiff plant pole far beyond them
-/// leaves a residue too small to resolve) and, with a delay, below π/delay:
-/// a stable loop oscillates below its ultimate frequency, and the chain of
-/// roots beyond carries little (the Padé model's are not even those roots).
-fn dominant_speed(roots: &[C], abscissa: f64, delay: f64) -> f64 {
-    let top = if delay > 0.0 {
-        std::f64::consts::PI / delay
+/// The fastest closed-loop root that shapes the responses: the largest
+/// modulus among the roots whose residue in the reference or the load step
+/// exceeds RESIDUE (a mode below that cannot move a measure; a stiff plant
+/// pole's is tiny) and, with a delay, below 2·PADE_ORDER/delay, where the
+/// Padé model's roots are the loop's (beyond, the chain of delay roots
+/// carries little).
+///
+/// Residues, for y_d = G S/s and y_r = C G S/s: PI, Δ = s·den + (kp s + ki)
+/// num e^{-τs}: num e^{-τz}/Δ'(z) and (kp z + ki)/z times that; P, Δ = den +
+/// kp num e^{-τs}: num e^{-τz}/(z Δ'(z)) and kp times that.
+fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, f64)) -> f64 {
+    let top = if plant.has_delay() {
+        2.0 * PADE_ORDER as f64 / plant.delay()
     } else {
         f64::INFINITY
     };
     roots
         .iter()
-        .filter(|z| z.re >= 20.0 * abscissa && z.norm() <= top)
+        .filter(|z| z.norm() <= top && z.norm() > 0.0)
+        .filter(|&&z| {
+            let (_, slope) = loop_.eval_with_derivative(z, kp, ki);
+            let open = poly::eval(plant.num(), z) * (-plant.delay() * z).exp();
+            let (load, reference) = if ki == 0.0 {
+                let load = open / (z * slope);
+                (load, load * kp)
+            } else {
+                let load = open / slope;
+                (load, load * (z * kp + ki) / z)
+            };
+            load.norm() + reference.norm() > RESIDUE
+        })
         .map(|z| z.norm())
         .fold(0.0, f64::max)
 }
+
+/// Residues below this leave every measure alone (the band is 1e-2 wide).
+const RESIDUE: f64 = 1e-5;
+/// Radians of the fastest relevant root per step: on the CSTR's stability
+/// region the measured times then lie within 2e-6 of a solve 100 times
+/// finer (0.25 gives 1e-8 at three times the cost).
+const ANGLE: f64 = 0.8;
 
 /// The smallest of m, ⌈2^{1/4}⌉-spaced, at least m: few distinct delay
 /// steps in a grid, so each thread computes few step maps.
@@ -684,7 +805,7 @@ fn quantised(m: f64) -> usize {
 ///
 /// Each stable controller is simulated over its own horizon (or the common
 /// one given) with a step that gives `timing.steps` steps over it and
-/// resolves its fastest relevant root (4 steps per radian); with a delay
+/// resolves its fastest relevant root (ANGLE radians per step); with a delay
 /// the step divides the delay.
 pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Result<Vec<Metrics>> {
     let Timing {
@@ -719,17 +840,19 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
     // scales: the model's roots, or the certified ones where the model
     // disagrees with the verdict (a model root right of the axis).
     let stab = Stability::new(plant)?;
+    let loops = (CharPoly::proportional(plant), CharPoly::new(plant));
     let roots = crate::map_pairs(kp, ki, |p, i, ws| {
         if !stab.holds(p, i, f64::NAN, ws) {
             return (false, f64::NAN, 0.0);
         }
+        let loop_ = if i == 0.0 { &loops.0 } else { &loops.1 };
         let model = stab.finder(i).model_roots(p, i, ws);
         let a = model.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
         if a < 0.0 {
-            return (true, a, dominant_speed(model, a, plant.delay()));
+            return (true, a, dominant_speed(model, loop_, plant, (p, i)));
         }
         let a = stab.abscissa(p, i, ws);
-        (true, a, dominant_speed(&ws.roots, a, plant.delay()))
+        (true, a, dominant_speed(&ws.roots, loop_, plant, (p, i)))
     })?;
     let rule = (50.0 / band).ln();
     let own = |a: f64| {
@@ -763,7 +886,7 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
         }
         let mut h = (span / steps as f64).max(span / MAX_STEPS as f64);
         if speed > 0.0 {
-            h = h.min(0.25 / speed).max(span / MAX_STEPS as f64);
+            h = h.min(ANGLE / speed).max(span / MAX_STEPS as f64);
         }
         if plant.has_delay() {
             h = plant.delay() / quantised(plant.delay() / h) as f64;
@@ -910,7 +1033,7 @@ mod tests {
     #[test]
     fn a_peak_between_in_band_samples_is_an_exit() {
         // Samples at 1.01 (in the 2 % band around 1) with slopes ±1 over a
-        // unit step: the cubic peaks at 1.26 in between, then falls back.
+        // unit step: the interpolant peaks at 1.32 in between, then falls back.
         let mut t = Tracker::new(1.0, Some(0.02), 0.02);
         let seg = |k: usize, y0: f64, d0: f64, y1: f64, d1: f64| Seg {
             t0: (k - 1) as f64,
@@ -919,11 +1042,12 @@ mod tests {
             d0,
             y1,
             d1,
+            ..Default::default()
         };
         t.step(1, &seg(1, 0.0, 0.0, 1.01, 0.0), None, false);
         t.step(2, &seg(2, 1.01, 1.0, 1.01, -1.0), None, false);
         t.step(3, &seg(3, 1.01, 0.0, 1.0, 0.0), None, false);
-        // y(θ) - 1 = 0.01 + θ(1 - θ)... on (0.5, 1): y = 1.02 near θ = 0.96.
+        // The exit is where the interpolant falls back through 1.02.
         let exit = t.last_exit();
         let s = seg(2, 1.01, 1.0, 1.01, -1.0);
         assert!(exit > 1.5 && exit < 2.0, "{exit}");

@@ -31,11 +31,12 @@ MEASURES = (
     "step",
 )
 
-#: Default steps over each controller's horizon. The plant's transition over
-#: a step is exact and the delayed input is a cubic Hermite interpolant, so
-#: 500 steps put the measured times within about 1e-6 of a solve 250 times
-#: finer (the CSTR over 400 s).
-STEPS = 500
+#: Default steps over each controller's horizon, at least: the plant's
+#: transition over a step is exact and the delayed input a cubic Hermite
+#: interpolant, and the step also resolves the fastest root that matters, so
+#: the measured times lie within about 2e-6 of a solve 100 times finer over
+#: the CSTR's stability region.
+STEPS = 200
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,7 +193,7 @@ def time_sweep(
         Relative band of the settling and recovery times, in (0, 1).
     steps : int
         Steps over each horizon, at least; the step also resolves the
-        fastest closed-loop root that matters (a quarter radian per step)
+        fastest closed-loop root with a residue that matters (0.8 rad per step)
         and divides the delay.
     max_horizon : float, optional
         Bound the own horizons: a controller whose slowest mode is slower
