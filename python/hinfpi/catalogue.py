@@ -311,6 +311,7 @@ class Catalogue:
             "meeting": [c.name for c in self.meeting],
             "optimum": None if self.optimum is None else self.optimum.name,
             "optimum_note": self.optimum_note,
+            "tradeoff": None if self.tradeoff is None else self.tradeoff.to_dict(),
             "candidates": self.to_records(),
         }
 
