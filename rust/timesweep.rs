@@ -787,6 +787,22 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
         .fold(0.0, f64::max)
 }
 
+/// The highest frequency where the loop gain (|kp| + |ki|/ω)|G(jω)| still
+/// reaches LOOP_GAIN, on a log grid of six decades about the plant's scale
+/// (the plant's scale if it never falls that low).
+fn loop_band(plant: &Plant, kp: f64, ki: f64) -> f64 {
+    let scale = plant.frequency_scale();
+    (0..=120)
+        .map(|k| scale * 10f64.powf(3.0 - 6.0 * k as f64 / 120.0))
+        .find(|&w| (kp.abs() + ki.abs() / w) * plant.eval(C::new(0.0, w)).norm() >= LOOP_GAIN)
+        .unwrap_or(scale)
+}
+
+/// Loop gains below this are not resolved (their roots' residues are small).
+const LOOP_GAIN: f64 = 0.05;
+/// Most steps per delay (the history's length).
+const MAX_LAG: usize = 1_000_000;
+
 /// Residues below this leave every measure alone (the band is 1e-2 wide).
 const RESIDUE: f64 = 1e-5;
 /// Radians of the fastest relevant root per step: on the CSTR's stability
@@ -872,7 +888,7 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
     let sim = Simulator { plant, band };
     let mut out = vec![Metrics::default(); kp.len()];
     let mut failed = false;
-    for (o, &(stable, a, speed)) in out.iter_mut().zip(&roots) {
+    for (i, (o, &(stable, a, speed))) in out.iter_mut().zip(&roots).enumerate() {
         if !stable {
             continue;
         }
@@ -884,13 +900,22 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
             failed = true;
             continue;
         }
-        let mut h = (span / steps as f64).max(span / MAX_STEPS as f64);
+        let mut h = span / steps as f64;
         if speed > 0.0 {
-            h = h.min(ANGLE / speed).max(span / MAX_STEPS as f64);
+            h = h.min(ANGLE / speed);
         }
         if plant.has_delay() {
-            h = plant.delay() / quantised(plant.delay() / h) as f64;
+            // The chain of delay roots reaches up to where the loop gain
+            // fades; with a long delay it decays as slowly as the dominant
+            // roots, beyond the Padé model's reach.
+            h = h.min(ANGLE / loop_band(plant, kp[i], ki[i]));
         }
+        if plant.has_delay() {
+            h = plant.delay() / quantised(plant.delay() / h).min(MAX_LAG) as f64;
+        }
+        // Never coarser than accuracy needs: past MAX_STEPS the horizon is
+        // cut (and the loop reported as not settled within it, if so).
+        let span = span.min(MAX_STEPS as f64 * h);
         // Marks the work: the step, and the span in `horizon`.
         o.step = h;
         o.horizon = span;
