@@ -9,16 +9,24 @@
 //! Φ is accumulated over steps chosen so that no turn of the phase can be
 //! missed, whatever the ratio of delay to time constants. At each point the
 //! exact Taylor coefficients of P and Q are taken (a complex Taylor shift);
-//! they and the series of exp(-τu) bound every change over the step:
-//! - where neither term dominates, |Δ(ω') - Δ(ω)| <= θ|Δ(ω)| over the step
-//!   (Δ' and Δ'' exact, a majorant for the rest), so the phase turns by less
-//!   than π/2 and its principal increment is exact; steps stay proportional
-//!   to the distance to the nearest root, even where roots cluster;
-//! - where the delay term dominates by 8×, Δ = QE(1 + P/QE): the delay's
-//!   turn -τh is added exactly, and the step is limited by Q alone (not by τ);
-//! - where P dominates by 8×, the step is limited by P alone, and once P
-//!   dominates for good (circle bounds) and every factor of P has settled,
-//!   the rest of the turn is read off in closed form.
+//! they and the series of exp(-τu) bound every change over the step, and
+//! each step keeps whichever invariant allows the longest step:
+//! - |Δ(ω') - Δ(ω)| <= θ|Δ(ω)| over the step (Δ' and Δ'' exact, a majorant
+//!   for the rest, where exp(-jτη) on the line has a Taylor remainder free
+//!   of the e^{τh} it has on a disk), so the phase turns by less than π/2
+//!   and its principal increment is exact; steps stay proportional to the
+//!   distance to the nearest root, even where roots cluster, but shrink
+//!   like 1/τ;
+//! - on the line |exp(-τ s)| is the constant m, so where P is the larger
+//!   term, |P - P(ω)| + m|Q| <= δ|P(ω)| (δ < 1) keeps Δ in a disk clear of
+//!   0, and the step is limited by P and |Q| alone, not by τ;
+//! - where the delay term is the larger, Δ = QE(1 + P/QE) with
+//!   |P| + m|Q - Q(ω)| <= δ m|Q(ω)|: the delay's turn -τh is added exactly,
+//!   and again the step does not depend on τ (a long delay makes the walk
+//!   long only where |P| and m|Q| are within 1 - δ of each other, which is
+//!   where roots lie near the line);
+//! - once P dominates for good (circle bounds) and every factor of P has
+//!   settled, the rest of the turn is read off in closed form.
 //!
 //! A root within rounding distance of the line, a step that cannot be made
 //! or a walk that does not end gives no count (`None`), never a guess.
@@ -26,11 +34,16 @@ use crate::charpoly::CharPoly;
 use crate::poly;
 use num_complex::Complex64 as C;
 
-/// Largest fraction of |Δ| (or of the dominant term) that may change in a step.
+/// Largest fraction of |Δ| that may change in a step.
 const THETA: f64 = 0.95;
-/// A term dominates when it is this many times the other.
+/// δ: largest fraction of the larger term's modulus that the change of
+/// that term and the modulus of the other together may reach in a step.
+const DISK: f64 = 0.999;
+/// A term dominates when it is this many times the other: mixed steps are
+/// not tried then, and seeds are taken only where neither dominates.
 const DOMINANT: f64 = 8.0;
-/// Steps before a walk gives up (a delay of 1e4 time constants needs ~1e5).
+/// Steps before a walk gives up (a delay of 1e4 time constants needs a few
+/// thousand).
 const MAX_STEPS: usize = 1_000_000;
 /// Frequencies kept where a walk passed nearest a root: seeds for Newton.
 pub const SEEDS: usize = 6;
@@ -105,26 +118,18 @@ fn majorant(a: &[f64], h: f64, from: usize) -> f64 {
     a.iter().skip(from).rev().fold(0.0, |acc, z| acc * h + z) * h.powi(from as i32)
 }
 
-/// A bound on Σ_{l >= k} z^l / l! (z >= 0, `ez` = e^z), the tail of exp's
-/// series: z^k/k! · (1 + z/(k+1) · e^z).
-#[inline]
-fn exp_tail(z: f64, ez: f64, k: usize) -> f64 {
-    let mut lead = 1.0;
-    for l in 1..=k {
-        lead *= z / l as f64;
-    }
-    lead * (1.0 + z / (k + 1) as f64 * ez)
-}
-
-/// Σ_{j >= from} of the majorant of the Taylor coefficients of
-/// Q(s + u)·exp(-τu) at |u| = h: Σ_i |Q_i| h^i · tail_{from - i}(τh).
-fn delay_majorant(qa: &[f64], h: f64, tau: f64, from: usize) -> f64 {
+/// A bound on the part of order >= 3 in u of Q(s + u)·exp(-τu) for u on
+/// the line, u = jη with |η| <= h: Σ_i Q_i u^i times the tail of
+/// exp(-jτη) from order 3 - i, and that tail is at most (τh)^k/k! (the
+/// remainder of e^{jθ} for real θ), with no factor e^{τh} as on a disk.
+fn delay_majorant(qa: &[f64], h: f64, tau: f64) -> f64 {
     let z = tau * h;
-    let ez = z.exp();
+    // (τh)^k/k! for the orders k = 3, 2, 1, 0 that Q_0, Q_1, Q_2, Q_3... need.
+    let tails = [z * z * z / 6.0, 0.5 * z * z, z];
     let mut hi = 1.0;
     let mut sum = 0.0;
     for (i, q) in qa.iter().enumerate() {
-        sum += q * hi * exp_tail(z, ez, from.saturating_sub(i));
+        sum += q * hi * tails.get(i).copied().unwrap_or(1.0);
         hi *= h;
     }
     sum
@@ -133,9 +138,11 @@ fn delay_majorant(qa: &[f64], h: f64, tau: f64, from: usize) -> f64 {
 /// What a walk keeps invariant over a step.
 #[derive(Clone, Copy, PartialEq)]
 enum Mode {
-    /// P dominates: |P - P0| <= |P0|/2 and m|Q| <= |P0|/4.
+    /// P is the larger term: |P - P0| + m|Q| <= δ|P0|, so Δ stays in a disk
+    /// about P0 clear of 0 and turns by less than π.
     P,
-    /// The delay term dominates: |Q - Q0| <= |Q0|/2 and |P| <= m|Q0|/4.
+    /// The delay term is the larger: |P| + m|Q - Q0| <= δ m|Q0|, so Q turns
+    /// by less than π/2 and 1 + P/QE stays in the right half plane.
     Q,
     /// Neither: |Δ - Δ0| <= θ|Δ0|.
     Mixed,
@@ -153,6 +160,8 @@ struct Point<'a> {
     nf: f64,
     np: f64,
     nq: f64,
+    /// A bound on the rounding of |P| and |QE| here.
+    moduli: f64,
 }
 
 impl Point<'_> {
@@ -168,25 +177,68 @@ impl Point<'_> {
         (f1, f2)
     }
 
-    /// Whether every point within |u| <= h keeps the invariant of `mode`.
+    /// Whether every point s + jη, |η| <= h, of the line keeps the invariant
+    /// of `mode`. On the line |exp(-τ s)| is the constant m, so the
+    /// invariants of P and Q modes bound the delay term by its modulus
+    /// alone, whatever τ.
     fn fits(&self, mode: Mode, h: f64, tau: f64, m: f64) -> bool {
         match mode {
-            Mode::P => {
-                majorant(self.pa, h, 1) <= 0.5 * self.np
-                    && m * delay_majorant(self.qa, h, tau, 0) <= 0.25 * self.np
-            }
-            Mode::Q => {
-                let q0 = self.qa.first().copied().unwrap_or(0.0);
-                majorant(self.qa, h, 1) <= 0.5 * q0 && majorant(self.pa, h, 0) <= 0.25 * self.nq
-            }
+            Mode::P => majorant(self.pa, h, 1) + m * majorant(self.qa, h, 0) <= DISK * self.np,
+            Mode::Q => majorant(self.pa, h, 0) + m * majorant(self.qa, h, 1) <= DISK * self.nq,
             Mode::Mixed => {
                 let (f1, f2) = self.slopes(tau);
                 h * (abs(f1) + h * abs(f2))
                     + majorant(self.pa, h, 3)
-                    + m * delay_majorant(self.qa, h, tau, 3)
+                    + m * delay_majorant(self.qa, h, tau)
                     <= THETA * self.nf
             }
         }
+    }
+
+    /// The modes worth trying here: the larger term's first (its steps do
+    /// not depend on τ), then mixed unless one term is many times the other
+    /// (mixed steps, limited by τ, are then no longer).
+    fn modes(&self) -> impl Iterator<Item = Mode> {
+        // The margin 1 - δ must dwarf the rounding of the terms.
+        let clear = 1024.0 * self.moduli <= (1.0 - DISK) * self.np.max(self.nq);
+        let first = if !clear {
+            None
+        } else if self.nq < DISK * self.np {
+            Some(Mode::P)
+        } else if self.np < DISK * self.nq {
+            Some(Mode::Q)
+        } else {
+            None
+        };
+        let mixed = first.is_none() || self.balanced();
+        first.into_iter().chain(mixed.then_some(Mode::Mixed))
+    }
+
+    /// Neither term is `DOMINANT` times the other.
+    fn balanced(&self) -> bool {
+        self.nq * DOMINANT > self.np && self.np * DOMINANT > self.nq
+    }
+
+    /// The mode and the longest of h, h/2, h/4, ... above `floor` that keeps
+    /// its invariant; None when no mode fits above `floor`.
+    fn longest(&self, h: f64, floor: f64, tau: f64, m: f64) -> Option<(Mode, f64)> {
+        let mut best: Option<(Mode, f64)> = None;
+        for mode in self.modes() {
+            // No shorter than a step another mode already allows.
+            let low = best.map_or(floor, |b| b.1);
+            let mut k = h;
+            while k > low && !k.is_nan() {
+                if self.fits(mode, k, tau, m) {
+                    best = Some((mode, k));
+                    break;
+                }
+                k *= 0.5;
+            }
+            if best.is_some_and(|b| b.1 == h) {
+                break;
+            }
+        }
+        best
     }
 }
 
@@ -244,6 +296,24 @@ impl Counter {
         walk.q.drain(..first);
         walk.q_abs.clear();
         walk.q_abs.extend(walk.q.iter().map(|c| c.abs()));
+    }
+
+    /// True when Δ is shown to have a real root right of x: Δ is real on the
+    /// real axis and has the sign of P's leading coefficient far right, so
+    /// the opposite sign at x (clear of rounding) needs a root in between.
+    /// A cheap verdict for half of the plane (one side of the real-root
+    /// boundary) before any walk.
+    pub fn real_root_right_of(&self, kp: f64, ki: f64, x: f64, walk: &mut Walk) -> bool {
+        self.prepare(kp, ki, walk);
+        let m = (-self.delay * x).exp();
+        if !m.is_finite() {
+            return false;
+        }
+        let v = poly::eval_real(&self.p, x) + m * poly::eval_real(&walk.q, x);
+        let size =
+            poly::eval_real(&self.p_abs, x.abs()) + m * poly::eval_real(&walk.q_abs, x.abs());
+        let eps = f64::EPSILON * 8.0 * (self.degree() + 2) as f64;
+        v * self.p[0].signum() < -64.0 * eps * size
     }
 
     /// Every root of Δ with Re s >= 0 has |s| below the returned radius, so
@@ -334,20 +404,21 @@ impl Counter {
             let fk = p0 + qe;
             let r = x.hypot(w);
             let (np, nq, nf) = (abs(p0), abs(qe), abs(fk));
-            let rounding = eps
-                * (poly::eval_real(&self.p_abs, r)
-                    + m * poly::eval_real(q_abs, r) * (1.0 + tau * w));
+            // Bounds on the rounding of |P| and |QE| (moduli), and of Δ
+            // (which also has the rounding of the delay's angle τω), for
+            // |s| <= r.
+            let moduli_at = |r: f64| {
+                let (pr, qr) = (
+                    poly::eval_real(&self.p_abs, r),
+                    m * poly::eval_real(q_abs, r),
+                );
+                (eps * (pr + qr), eps * (pr + qr * (1.0 + tau * w)))
+            };
+            let (moduli, rounding) = moduli_at(r);
             if nf.is_nan() || nf <= 64.0 * rounding {
                 return None;
             }
-            let mode = if nq * DOMINANT <= np {
-                Mode::P
-            } else if np * DOMINANT <= nq {
-                Mode::Q
-            } else {
-                Mode::Mixed
-            };
-            if mode == Mode::P && w >= tail_from {
+            if w >= tail_from && 2.0 * nq <= np {
                 let lower = self.p_lower(w);
                 let (_, upper) = poly::modulus_bounds(q, w);
                 if lower > 0.0 && m * upper <= 0.5 * lower {
@@ -367,8 +438,9 @@ impl Counter {
                 nf,
                 np,
                 nq,
+                moduli,
             };
-            if mode == Mode::Mixed {
+            if here.balanced() {
                 // |Δ|/|Δ'| estimates the distance to the nearest root: its
                 // local minima are the frequencies of the roots nearest the line.
                 let g = nf / abs(here.slopes(tau).0);
@@ -377,20 +449,14 @@ impl Counter {
                 }
                 near = [near[1], (g, w)];
             }
-            // The longest of h, h/2, h/4, ... that keeps the invariant, seen
-            // from either end of the step (from the far end only in mixed
-            // mode, where |Δ| may grow much over the step).
-            // The longest of h, h/2, h/4, ... that keeps the invariant seen
-            // from this end (cheap: no evaluation); in mixed mode, where |Δ|
-            // may grow much over a step, the full h seen from the far end
-            // is tried too.
+            // The longest of h, h/2, h/4, ... for which some invariant holds
+            // seen from this end (cheap: no evaluation); failing the full h,
+            // the full h seen from the far end is tried too (|Δ| may grow
+            // much over a step).
             let proposal = h;
-            while !here.fits(mode, h, tau, m) {
-                h *= 0.5;
-                if h.is_nan() || h <= 1e-15 * (r + self.scale) {
-                    return None;
-                }
-            }
+            let floor = 1e-15 * (r + self.scale);
+            let (mut mode, fit) = here.longest(proposal, floor, tau, m)?;
+            h = fit;
             let far_end =
                 |h: f64, pt: &mut Vec<C>, pa: &mut Vec<f64>, qt: &mut Vec<C>, qa: &mut Vec<f64>| {
                     let s1 = C::new(x, w + h);
@@ -398,8 +464,17 @@ impl Counter {
                     taylor(q, s1, qt, qa);
                     C::from_polar(m, -tau * (w + h))
                 };
-            let mut e_next = far_end(proposal, pt_next, pa_next, qt_next, qa_next);
-            if h < proposal {
+            // Only a mixed step is retried from the far end: P and Q steps
+            // are limited by how the terms change, seen alike from both ends.
+            let retry = h < proposal && mode == Mode::Mixed;
+            let mut e_next = far_end(
+                if retry { proposal } else { h },
+                pt_next,
+                pa_next,
+                qt_next,
+                qa_next,
+            );
+            if retry {
                 let (p1, q1) = (pt_next[0], value(qt_next));
                 let there = Point {
                     pt: pt_next,
@@ -410,9 +485,10 @@ impl Counter {
                     nf: abs(p1 + q1 * e_next),
                     np: abs(p1),
                     nq: abs(q1 * e_next),
+                    moduli: moduli_at(r + proposal).0,
                 };
-                if mode == Mode::Mixed && there.fits(Mode::Mixed, proposal, tau, m) {
-                    h = proposal;
+                if let Some(far) = there.modes().find(|&k| there.fits(k, proposal, tau, m)) {
+                    (mode, h) = (far, proposal);
                 } else {
                     e_next = far_end(h, pt_next, pa_next, qt_next, qa_next);
                 }
@@ -475,6 +551,36 @@ mod tests {
         assert_eq!(c.count(0.0, 0.0, -3.0, &mut w), Some(3));
         // A root on the line cannot be certified.
         assert_eq!(c.count(0.0, 0.0, 0.0, &mut w), None);
+    }
+
+    #[test]
+    fn long_delays_take_short_walks() {
+        // e^{-1e5 s}/(10 s + 1): the delay term turns ~1e4 times before P
+        // dominates, but steps follow it only where |P| and |Q| are close.
+        // (Counts checked against a numpy phase walk resolving e^{-jωτ}.)
+        let c = counter(&[1.0], &[10.0, 1.0], 1e5);
+        let mut w = Walk::default();
+        for (kp, ki, n, most) in [
+            (0.5, 1e-5, 0, 200),
+            (0.99, 1e-6, 0, 5_000),
+            (0.5, 1e-4, 4, 200),
+            (1.1, 1e-5, 1458, 5_000),
+        ] {
+            assert_eq!(c.count(kp, ki, 0.0, &mut w), Some(n), "({kp}, {ki})");
+            assert!(w.steps < most, "({kp}, {ki}): {} steps", w.steps);
+        }
+    }
+
+    #[test]
+    fn real_roots_are_seen_from_the_sign_at_the_line() {
+        // s(s + 1) + (kp s + ki) e^{-s} is ki at 0: negative, a real root
+        // lies right of 0; positive proves nothing.
+        let c = counter(&[1.0], &[1.0, 1.0], 1.0);
+        let mut w = Walk::default();
+        assert!(c.real_root_right_of(0.5, -0.1, 0.0, &mut w));
+        assert!(c.count(0.5, -0.1, 0.0, &mut w).unwrap() >= 1);
+        assert!(!c.real_root_right_of(0.5, 0.1, 0.0, &mut w));
+        assert!(!c.real_root_right_of(0.5, 0.0, 0.0, &mut w));
     }
 
     #[test]

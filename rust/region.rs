@@ -93,8 +93,11 @@ impl Membership {
     pub fn contains_given(&self, kp: f64, ki: f64, abscissa: f64, ws: &mut Workspace) -> bool {
         if self.region.zeta.is_none() && abscissa.is_finite() {
             let x = -self.region.sigma;
-            // Clear of the edge the abscissa decides; near it, count.
-            let margin = 1e-6 * (x.abs() + abscissa.abs());
+            // Clear of the edge the abscissa decides; near it, count. The
+            // abscissa certifies "no root right of it" only to its widest
+            // tolerance, 1e6 REL_TOL of the roots' and the plant's scale
+            // where roots cluster.
+            let margin = 1e-4 * (x.abs() + abscissa.abs() + self.finder.scale());
             if abscissa > x + margin {
                 return false;
             }

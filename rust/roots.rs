@@ -97,6 +97,11 @@ impl RootFinder {
         }
     }
 
+    /// The plant's frequency scale, the floor of every tolerance.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
     pub fn charpoly(&self) -> &CharPoly {
         &self.cp
     }
@@ -134,7 +139,10 @@ impl RootFinder {
     /// be excluded in double precision.
     pub fn left_of(&self, kp: f64, ki: f64, x: f64, ws: &mut Workspace) -> bool {
         match &self.counter {
-            Some(c) => c.count(kp, ki, x, &mut ws.walk) == Some(0),
+            Some(c) => {
+                !c.real_root_right_of(kp, ki, x, &mut ws.walk)
+                    && c.count(kp, ki, x, &mut ws.walk) == Some(0)
+            }
             None => {
                 self.cp.coeffs_into(kp, ki, &mut ws.coeffs);
                 rational_left_of(&ws.coeffs, x, &mut ws.shifted, &mut ws.buf)

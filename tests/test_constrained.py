@@ -111,3 +111,18 @@ def test_sigma_and_a_settling_time_together_require_both():
     alone = hinfpi.optimize(CSTR, settling_time=90.0)
     assert opt.J >= alone.J
     assert math.isfinite(opt.J)
+
+
+@pytest.mark.parametrize(
+    "kwargs,word",
+    [
+        ({"overshoot": 5.0}, "overshoot: give a settling_time"),
+        ({"settling_time": 1e300}, "settling_time: at most"),
+        ({"settling_time": 90.0, "overshoot": -1.0}, "overshoot"),
+    ],
+)
+def test_degenerate_specifications_are_refused(kwargs, word):
+    # Alone, an overshoot bound or a huge settling time is met best by the
+    # zero controller (J -> 1, never settling): refused before any work.
+    with pytest.raises(hinfpi.errors.ArgumentError, match=word):
+        hinfpi.optimize(CSTR, **kwargs)

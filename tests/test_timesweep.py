@@ -207,3 +207,21 @@ def test_bad_arguments():
         hinfpi.time_sweep(CSTR, [1.0], [0.1], steps=2.5)
     with pytest.raises(ArgumentTypeError, match="^kp: "):
         hinfpi.time_sweep(CSTR, ["a"], [0.1])
+
+
+def test_dead_time_dominant_loops_resolve_the_chain_of_delay_roots():
+    # L/T = 100: the delay roots beyond the Pade model decay as slowly as the
+    # dominant ones. Reference: the method of steps with solve_ivp (DOP853,
+    # rtol 1e-11), settling 21742.59 and 8969.60, overshoot 197.107 % and
+    # 102.24 % (the hostile test of this issue; 158 % came out before).
+    plant = hinfpi.Plant.fopdt(1.0, 1.0, 100.0)
+    m = measure_pairs(plant, [-0.862036, -0.41653], [0.00186419, 0.0090103])
+    np.testing.assert_allclose(m["settling_time"], [21742.59, 8969.60], rtol=2e-6)
+    np.testing.assert_allclose(m["overshoot"], [197.107, 102.24], atol=2e-3)
+
+
+@pytest.mark.parametrize("kwargs", [{"t": 1e-9}, {"max_horizon": 1e-9}, {"t": 1e-300}])
+def test_horizons_far_below_the_delay_do_not_crash(kwargs):
+    # They used to size the history from delay/step: a 1.8 TB allocation.
+    m = measure_pairs(hinfpi.Plant([1.0], [1.0, 1.0], 1.0), [0.5], [0.3], **kwargs)
+    assert m["stable"][0] and np.isinf(m["settling_time"][0])

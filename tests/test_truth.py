@@ -168,8 +168,9 @@ def test_fopdt_stabilising_range_holds_up_to_l_over_t_1000():
     t_slow=st.floats(0.5, 50.0),
     t_fast=st.floats(1e-3, 0.5),
     delay=st.floats(0.05, 5.0),
-    kp=st.floats(-0.9, 3.0),
-    ki=st.floats(-0.1, 1.0),
+    # Gains of 1e-313 overflow the reference's companion matrix, not the package.
+    kp=st.floats(-0.9, 3.0).filter(lambda v: v == 0 or abs(v) > 1e-12),
+    ki=st.floats(-0.1, 1.0).filter(lambda v: v == 0 or abs(v) > 1e-12),
 )
 def test_property_abscissa_certified(t_slow, t_fast, delay, kp, ki):
     plant = Plant([1.0], np.polymul([t_slow, 1.0], [t_fast, 1.0]), delay)
@@ -263,10 +264,12 @@ def test_region_is_empty_exactly_beyond_max_decay(plant):
 
 
 def test_large_delays_get_their_closed_form_region():
-    # L = 1e5 and 1e6 time units, L/T = 1 and 10: kp in (-1/k, kp_max).
+    # L = 1e5 and 1e6 time units, L/T = 1, 10 and 1e4: kp in (-1/k, kp_max). At
+    # L/T = 1e4 the boundary has thousands of branches in the window (this used
+    # to take minutes).
     from scipy.optimize import brentq
 
-    for T, L in ((1e5, 1e5), (1e5, 1e6)):
+    for T, L in ((1e5, 1e5), (1e5, 1e6), (10.0, 1e5), (100.0, 1e6)):
         a1 = brentq(lambda a, r=T / L: np.tan(a) + r * a, np.pi / 2 + 1e-12, np.pi - 1e-12)
         kp_max = T / L * a1 * np.sin(a1) - np.cos(a1)
         kp0, kp1, _, _ = hinfpi.region(Plant.fopdt(1.0, T, L), 0.0).bounds
@@ -284,3 +287,15 @@ def test_triple_integrator_answers(delay):
     assert reference_count(p, 1.0, 0.1, a - 1e-6 * (1 + abs(a))) >= 1
     if delay == 0.0:
         assert a == pytest.approx(np.roots([1.0, 0.0, 0.0, 1.0, 0.1]).real.max(), rel=1e-9)
+
+
+def test_sweep_does_not_trust_an_abscissa_beyond_its_certificate():
+    # A root cluster: the abscissa is certified only to ~1e-2 here (the
+    # plant's scale is 100); the sweep used to call the point admissible
+    # while two roots lie right of -1.98 (the independent count says so).
+    p = hinfpi.Plant.fopdt(1.0, 0.01, 1.0)
+    kp, ki = 0.13536252781047953, 0.5359820285607988
+    assert reference_count(p, kp, ki, -1.98) >= 1
+    sw = hinfpi.sweep(p, [kp, kp + 1e-9], [ki, ki + 1e-9], sigma=1.98)
+    assert not sw.admissible[0, 0]
+    assert not hinfpi.contains(p, kp, ki, sigma=1.98)

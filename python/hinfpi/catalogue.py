@@ -471,7 +471,8 @@ def catalogue(
     measured = target is not None or overshoot is not None
     note, opt = "", None
     if optimum and not reg.empty:
-        opt, note = _optimum(plant, target, overshoot, None if measured else sig, zeta, w1)
+        # An overshoot bound alone keeps the sigma region (see optimize).
+        opt, note = _optimum(plant, target, overshoot, None if target else sig, zeta, w1)
     trade = None
     if measured or kind == "pareto":
         # Measured bounds: every stabilising PI; else the sigma region.

@@ -191,7 +191,8 @@ def _fastest(plant: Plant, spec: Spec, coarse: _Grid) -> tuple[float, float, flo
         if not ok[r, c]:
             break
         kp, ki = float(last.kp[c]), float(last.ki[r])
-        own = _own_response(plant, spec, kp, ki).settling_time
+        # The full own horizon: the map's may be cut at 10 Ts.
+        own = step_response(plant, kp, ki, band=spec.band).settling_time
         if abs(own - last.settling[r, c]) <= 1e-3 * own:
             return own, kp, ki
     return start[2], start[0], start[1]
@@ -327,7 +328,8 @@ def _infeasible(spec: Spec, ts: float, kp: float, ki: float) -> SpecificationErr
             f"at kp = {kp:.6g}, ki = {ki:.6g}"
         )
     else:
-        reach = f"no {where} PI was found"
+        cut = "" if spec.horizon is None else f" within {spec.horizon:.4g} of simulation"
+        reach = f"no {where} PI was found to settle at all{cut}"
     return SpecificationError(
         f"{name}: no PI {' and '.join(what)} for this plant; {reach}", ts, kp, ki
     )

@@ -15,7 +15,7 @@ from ._arrays import integer, real_number
 from ._json import dumps
 from .catalogue import specification
 from .constrained import Spec, measured_optimum
-from .criterion import _check_w1, frequency_grid, sensitivity_peak
+from .criterion import _check_w1, _plant_frequencies, frequency_grid, sensitivity_peak
 from .errors import ArgumentError, UncertifiedWarning
 from .plant import Plant
 from .region import _check_plant, _check_spec, contains, region
@@ -25,6 +25,9 @@ from .sweep import local_minima, sweep
 
 __all__ = ["Optimum", "optimize", "MaxKi", "max_ki", "iso_j"]
 
+#: Longest settling time accepted, in the plant's slowest time scales (delay
+#: plus the slowest pole or zero's time constant).
+MAX_SETTLING = 1e4
 #: Most points per axis of the coarse sweeps of :func:`optimize` and
 #: :func:`max_ki` (their cost grows with its square).
 MAX_GRID = 1000
@@ -147,8 +150,20 @@ def optimize(
     measured = settling_time is not None or overshoot is not None
     if settling_time is not None:
         settling_time = specification(plant, settling_time, None)[1]
+        longest = MAX_SETTLING * (plant.delay + 1.0 / min(_plant_frequencies(plant)[1]))
+        if settling_time > longest:
+            raise ArgumentError(
+                f"settling_time: at most {longest:.4g} for this plant ({MAX_SETTLING:g} times "
+                f"its slowest time scale; beyond, the least J is the zero controller), got "
+                f"{settling_time:.4g}"
+            )
     if overshoot is not None:
         overshoot = real_number(overshoot, "overshoot", minimum=0.0)
+        if settling_time is None and sigma is None:
+            raise ArgumentError(
+                "overshoot: give a settling_time or a sigma with it (alone, the least J is "
+                "the zero controller, which never settles)"
+            )
     if measured:
         sig = 0.0 if sigma is None else specification(plant, None, sigma)[0]
         rule = "measured: " + ", ".join(

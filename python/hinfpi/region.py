@@ -250,11 +250,24 @@ def _linework(
                         if end == 0
                         else np.vstack([pts, pts[-1] + d / n * span * _OVERSHOOT])
                     )
-            lines.append(shapely.LineString(pts))
+            lines.extend(_pieces_near(pts, window))
     for seg in (rrb, irb):
         if seg is not None:
             lines.append(shapely.LineString(seg))
-    return [shapely.intersection(g, box) for g in lines]
+    return list(shapely.intersection(np.array(lines, dtype=object), box))
+
+
+def _pieces_near(pts: NDArray, window: tuple[float, float, float, float]) -> list[Any]:
+    """The polyline ``pts`` as the runs of its segments whose bounding boxes
+    meet the window: the others add nothing to its part in the window, and
+    GEOS clips a long curve much faster without them."""
+    kp0, kp1, ki0, ki1 = window
+    a, b = pts[:-1], pts[1:]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    keep = (hi[:, 0] >= kp0) & (lo[:, 0] <= kp1) & (hi[:, 1] >= ki0) & (lo[:, 1] <= ki1)
+    edges = np.diff(np.concatenate([[0], keep.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [shapely.LineString(pts[i : j + 1]) for i, j in zip(starts, stops, strict=True)]
 
 
 def _decompose(
@@ -300,9 +313,10 @@ def _first_arch_window(
         r = _native.crb(
             plant.num, plant.den, plant.delay, kind, value, t0, t1, (-1, 1, -1, 1), 1e300, 1
         )
-        pts.append(r[:, 1:])
-    xy = np.concatenate(pts)
-    xy = xy[np.all(np.isfinite(xy), axis=1)]
+        pts.append(r)
+    rows = np.concatenate(pts)
+    rows = rows[np.all(np.isfinite(rows), axis=1)]
+    xy = rows[:, 1:]
     a, b, c = _native.rrb(plant.num, plant.den, plant.delay, sigma)
     res = a * xy[:, 0] + b * xy[:, 1] + c
     big = np.abs(res) > 1e-8 * (np.abs(a * xy[:, 0]) + np.abs(b * xy[:, 1]) + abs(c) + 1e-300)
@@ -316,10 +330,15 @@ def _first_arch_window(
     arch = xy[:end]
     lo, hi = arch.min(axis=0), arch.max(axis=0)
     # A degenerate arch (an integrator's boundary is the ki axis) would give a
-    # sliver: keep at least the plant's natural gains, 1/|G| and w/|G| at its
-    # frequency scale, in each direction.
-    g = abs(complex(plant.freqresp(scale)))
-    natural = np.array([1.0, scale]) / g if g > 0 else np.ones(2)
+    # sliver: keep at least the plant's natural gains, 1/|G| and w/|G|, in
+    # each direction, at its frequency scale, or lower when a dead time
+    # longer than its fastest lag closes the arch below that scale: there
+    # ki is ~1/delay, and the scale of the lag would pad it delay/T times over.
+    w_nat = scale
+    if plant.has_delay:
+        w_nat = min(scale, max(float(rows[end - 1, 0]), 1.0 / plant.delay))
+    g = abs(complex(plant.freqresp(w_nat)))
+    natural = np.array([1.0, w_nat]) / g if g > 0 else np.ones(2)
     short = (hi - lo) < natural
     mid = 0.5 * (lo + hi)
     lo = np.where(short, np.minimum(lo, mid - natural / 2), lo)
@@ -328,7 +347,10 @@ def _first_arch_window(
 
 
 def _pad(lo: NDArray, hi: NDArray, frac: float) -> tuple[float, float, float, float]:
-    span = np.maximum(hi - lo, 1e-3 * (np.abs(lo) + np.abs(hi) + 1.0))
+    # The floor is relative: gains of a long dead time are ~1/delay, and an
+    # absolute one would pad them by orders of magnitude.
+    span = np.maximum(hi - lo, 1e-3 * (np.abs(lo) + np.abs(hi)))
+    span = np.where(span > 0, span, 1e-3)
     lo, hi = lo - frac * span, hi + frac * span
     return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
 

@@ -86,7 +86,7 @@ class MaxDecay:
         return dumps(self.to_dict())
 
 
-def max_decay(plant: Plant, *, grid: int = 80, tol: float = 1e-10) -> MaxDecay:
+def max_decay(plant: Plant, *, grid: int = 80, tol: float = 1e-8) -> MaxDecay:
     """The largest sigma for which some PI puts every root left of ``-sigma``.
 
     The spectral abscissa is minimised over (kp, ki): a grid over the
@@ -101,7 +101,12 @@ def max_decay(plant: Plant, *, grid: int = 80, tol: float = 1e-10) -> MaxDecay:
     grid : int
         Points per axis of the starting grid.
     tol : float
-        Nelder–Mead tolerance on the abscissa and on the scaled gains.
+        Nelder–Mead tolerance, relative on the abscissa and absolute on the
+        gains scaled to the window. The abscissa is only certified to about
+        1e-10 of the roots' scale (less where roots collide, as they do at
+        the optimum), so a tighter tolerance buys no accuracy, only
+        iterations. The value returned is the certified abscissa at the
+        controller returned.
     """
     plant = _check_plant(plant)
     if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or not 3 <= grid <= 2000:
@@ -140,12 +145,18 @@ def _minimise_abscissa(
             v = float(abscissa(plant, kp0 + x[0] * w, ki0 + x[1] * h))
         return v if math.isfinite(v) else math.inf
 
+    scale = _native.frequency_scale(plant.num, plant.den, plant.delay)
     runs = [
         minimize(
             f,
             np.array([(gp.flat[k] - kp0) / w, (gi.flat[k] - ki0) / h]),
             method="Nelder-Mead",
-            options={"xatol": tol, "fatol": tol, "maxiter": 4000},
+            options={
+                "xatol": tol,
+                # Relative to the abscissa (its scale where it is near 0).
+                "fatol": tol * max(abs(a[k]) if math.isfinite(a[k]) else 0.0, 1e-6 * scale),
+                "maxiter": 1000,
+            },
         )
         for k in np.argsort(a)[:4]
     ]

@@ -98,7 +98,7 @@ class TimeSweep:
         if settling_time is not None:
             ok &= self.settling_time <= real_number(settling_time, "settling_time")
         if overshoot is not None:
-            ok &= self.overshoot <= real_number(overshoot, "overshoot")
+            ok &= self.overshoot <= real_number(overshoot, "overshoot", minimum=0.0)
         return ok
 
     def to_dict(self) -> dict[str, Any]:
