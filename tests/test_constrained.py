@@ -126,3 +126,12 @@ def test_degenerate_specifications_are_refused(kwargs, word):
     # zero controller (J -> 1, never settling): refused before any work.
     with pytest.raises(hinfpi.errors.ArgumentError, match=word):
         hinfpi.optimize(CSTR, **kwargs)
+
+
+def test_no_overshoot_means_none_even_after_the_horizon():
+    # A late bump of 0.01 % after the simulated horizon used to pass as 0.
+    plant = hinfpi.Plant.fopdt(1.0, 1.0, 1.0)
+    opt = hinfpi.optimize(plant, settling_time=6.0, overshoot=0.0)
+    t, yr, _ = rk4_delay(plant, opt.kp, opt.ki, 60.0, per_delay=50)
+    assert yr.max() <= 1.0 + 1e-9
+    assert last_exit(t, yr, 1.0, 0.02) <= 6.0 * (1 + 2e-4)

@@ -149,11 +149,14 @@ def _starts(g: _Grid, value: NDArray, mask: NDArray, k: int) -> list[tuple[float
 
 def _own_response(plant: Plant, spec: Spec, kp: float, ki: float) -> StepResponse:
     """The reference step by :func:`hinfpi.step_response` (RK4, another
-    scheme than the sweep's) over its own horizon, at most the spec's."""
-    cap = spec.horizon
-    if cap is not None and default_horizon(plant, kp, ki, spec.band) > cap:
-        return step_response(plant, kp, ki, np.linspace(0.0, cap, 2001), band=spec.band)
-    return step_response(plant, kp, ki, band=spec.band)
+    scheme than the sweep's) over its own horizon, at most the spec's. With
+    an overshoot bound, over twice those: the slowest mode is then down to
+    (band/50)², so a late bump cannot hide beyond the end."""
+    stretch = 1.0 if spec.overshoot is None else 2.0
+    span = stretch * default_horizon(plant, kp, ki, spec.band)
+    if spec.horizon is not None:
+        span = min(span, stretch * spec.horizon)
+    return step_response(plant, kp, ki, np.linspace(0.0, span, 2001), band=spec.band)
 
 
 def _verified(plant: Plant, spec: Spec, kp: float, ki: float) -> dict[str, float] | None:
@@ -252,9 +255,11 @@ def measured_optimum(
         best, last = _zoom(plant, spec, start, cell, lambda g: (g.J, g.feasible))
         runs.append({"start": start, "end": best[:2], "grid_J": best[2], "last": last})
     runs.sort(key=lambda r: r["grid_J"])
-    for run in runs:
-        last = run["last"]
-        order = np.argsort(np.where(last.feasible, last.J, np.inf), axis=None)[:VERIFY_TRIES]
+    # The nested grids' best points, then the coarse grid's: a point whose
+    # own simulation misses (a late bump, a grazing peak) passes the turn.
+    tries = [(run["last"], VERIFY_TRIES) for run in runs] + [(coarse, 4 * VERIFY_TRIES)]
+    for last, count in tries:
+        order = np.argsort(np.where(last.feasible, last.J, np.inf), axis=None)[:count]
         for flat in order:
             r, c = np.unravel_index(flat, last.J.shape)
             if not last.feasible[r, c]:
