@@ -225,3 +225,14 @@ def test_horizons_far_below_the_delay_do_not_crash(kwargs):
     # They used to size the history from delay/step: a 1.8 TB allocation.
     m = measure_pairs(hinfpi.Plant([1.0], [1.0, 1.0], 1.0), [0.5], [0.3], **kwargs)
     assert m["stable"][0] and np.isinf(m["settling_time"][0])
+
+
+def test_p_controllers_with_an_offset_do_not_meet_a_settling_time():
+    ki = np.array([0.0, 0.02])
+    ts = hinfpi.time_sweep(CSTR, [0.0102, 0.3], ki)
+    # The P row settles (to its offset) yet tracks nothing: not "meets".
+    assert np.isfinite(ts.settling_time[0]).all() and not ts.meets(90.0)[0].any()
+    assert ts.meets(200.0)[1].all()
+    # On an integrating plant P control has no offset and may meet it.
+    integ = hinfpi.time_sweep(hinfpi.Plant([1.0], [1.0, 1.0, 0.0]), [0.3], [0.0])
+    assert integ.meets(60.0).all()

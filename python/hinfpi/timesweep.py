@@ -92,9 +92,16 @@ class TimeSweep:
     def meets(
         self, settling_time: float | None = None, overshoot: float | None = None
     ) -> NDArray[np.bool_]:
-        """Where the loop is stable and the measured settling time is at most
-        `settling_time` (and the overshoot at most `overshoot` %)."""
+        """Where the loop is stable, its output settles to the setpoint, and
+        the measured settling time is at most `settling_time` (and the
+        overshoot at most `overshoot` %).
+
+        A P controller (ki = 0) on a plant without an integrator settles to
+        an offset: its settling time is measured against its own final
+        value, but it does not meet a settling time for the setpoint."""
         ok = self.stable.copy()
+        if self.plant.den[-1] != 0:
+            ok &= self.ki[:, None] != 0
         if settling_time is not None:
             ok &= self.settling_time <= real_number(settling_time, "settling_time")
         if overshoot is not None:
