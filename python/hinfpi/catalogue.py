@@ -287,6 +287,21 @@ class Catalogue:
         return max(tied, key=lambda c: (c.ki, -c.kp))
 
     @property
+    def measured(self) -> bool:
+        """Whether a measured bound (settling time, overshoot) was given."""
+        return self.settling_time is not None or self.overshoot is not None
+
+    def spec_words(self) -> str:
+        """The measured bounds in words: "settles within 90 and overshoots by
+        at most 5 %" (empty without any)."""
+        parts = []
+        if self.settling_time is not None:
+            parts.append(f"settles within {self.settling_time:.4g}")
+        if self.overshoot is not None:
+            parts.append(f"overshoots by at most {self.overshoot:.4g} %")
+        return " and ".join(parts)
+
+    @property
     def best_meets(self) -> bool:
         """Whether :attr:`best` meets the specification as measured."""
         return self.best.meets

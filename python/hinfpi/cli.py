@@ -18,7 +18,6 @@ from .catalogue import (
     MAX_CANDIDATES,
     SETTLING_RULE,
     STABILITY_MARGIN,
-    Catalogue,
     catalogue,
     specification,
 )
@@ -208,16 +207,6 @@ def _n(parser: argparse.ArgumentParser, n: int) -> None:
         parser.error(f"--n: must be an integer in [1, {MAX_CANDIDATES}], got {n}")
 
 
-def _spec_text(cat: Catalogue) -> str:
-    """The measured specification in words."""
-    parts = []
-    if cat.settling_time is not None:
-        parts.append(f"settling time <= {cat.settling_time:.4g}")
-    if cat.overshoot is not None:
-        parts.append(f"overshoot <= {cat.overshoot:.4g} %")
-    return " and ".join(parts) + ", measured on the simulated reference step"
-
-
 def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -254,7 +243,7 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     print(f"plant   {plant}")
     rule = cat.rule.split(":")[0]
     print(f"spec    sigma = {cat.sigma:.5g} ({rule})")
-    measured = cat.settling_time is not None or cat.overshoot is not None
+    measured = cat.measured
     print(
         f"{'':4}{'kp':>10}{'ki':>10}{'J':>9}{'Ms':>7}{'PM':>7}{'Ts meas':>9}{'overshoot':>10}"
         + ("  meets" if measured else "")
@@ -269,7 +258,10 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         )
     best = cat.best
     if measured:
-        print(f"meets   {len(cat.meeting)} of {len(cat.candidates)} candidates ({_spec_text(cat)})")
+        print(
+            f"meets   {len(cat.meeting)} of {len(cat.candidates)} candidates "
+            f"(the simulated reference step {cat.spec_words()})"
+        )
         if not cat.best_meets:
             print("        none meets it: best is the least J of all")
     if cat.optimum_note:

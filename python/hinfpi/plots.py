@@ -135,7 +135,7 @@ def plot_region(cat: Catalogue, ax: Any = None) -> Any:
             zorder=7,
             label=(
                 f"least J that meets the measured spec (kp={o.kp:.4g}, ki={o.ki:.4g}, J={o.J:.4g})"
-                if cat.settling_time is not None or cat.overshoot is not None
+                if cat.measured
                 else f"optimum over the region (kp={o.kp:.4g}, ki={o.ki:.4g}, J={o.J:.4g})"
             ),
         )
@@ -152,15 +152,6 @@ def plot_region(cat: Catalogue, ax: Any = None) -> Any:
     return fig
 
 
-def _measured_words(cat: Catalogue) -> str:
-    parts = []
-    if cat.settling_time is not None:
-        parts.append(f"$T_s \\leq$ {cat.settling_time:.4g}")
-    if cat.overshoot is not None:
-        parts.append(f"overshoot $\\leq$ {cat.overshoot:.3g} %")
-    return ", ".join(parts)
-
-
 def _measured_contour(cat: Catalogue, ax: Any) -> None:
     """The set whose simulated responses meet the measured specification
     (from the catalogue's time sweep), outlined and hatched."""
@@ -173,7 +164,7 @@ def _measured_contour(cat: Catalogue, ax: Any) -> None:
         return
     ax.contourf(m.kp, m.ki, inside, levels=[0.5, 1.5], colors="none", hatches=["///"])
     ax.contour(m.kp, m.ki, inside, levels=[0.5], colors="tab:purple", linewidths=1.6)
-    ax.plot([], [], color="tab:purple", lw=1.6, label=f"measured: {_measured_words(cat)}")
+    ax.plot([], [], color="tab:purple", lw=1.6, label=f"measured: {cat.spec_words()}")
 
 
 def plot_tradeoff(cat: Catalogue, ax: Any = None) -> Any:

@@ -76,26 +76,13 @@ def _svg_inline(path: Path) -> str:
     return text[text.index("<svg") :]
 
 
-def _measured(cat: Catalogue) -> bool:
-    return cat.settling_time is not None or cat.overshoot is not None
-
-
-def _spec_words(cat: Catalogue) -> str:
-    parts = []
-    if cat.settling_time is not None:
-        parts.append(f"settles within {cat.settling_time:.4g}")
-    if cat.overshoot is not None:
-        parts.append(f"overshoots by at most {cat.overshoot:.4g} %")
-    return " and ".join(parts)
-
-
 def _optimum_note(cat: Catalogue) -> str:
     o = cat.optimum
     if o is None:
         return f" {html.escape(cat.optimum_note)}" if cat.optimum_note else ""
     where = (
-        f"among all stabilising PI controllers whose simulated response {_spec_words(cat)}"
-        if _measured(cat)
+        f"among all stabilising PI controllers whose simulated response {cat.spec_words()}"
+        if cat.measured
         else "over the whole region"
     )
     return (
@@ -107,12 +94,12 @@ def _optimum_note(cat: Catalogue) -> str:
 
 def _meets_note(cat: Catalogue) -> str:
     """What "meets" means, and how many candidates do."""
-    if not _measured(cat):
+    if not cat.measured:
         return ""
     missed = [c.name for c in cat.candidates if not c.meets]
     text = (
         f"<p><b>Meets the specification</b> means the simulated unit reference step (exact "
-        f"dead time) {_spec_words(cat)}: the measured value, not the σ rule, which bounds "
+        f"dead time) {cat.spec_words()}: the measured value, not the σ rule, which bounds "
         f"only how fast the slowest mode decays. {len(cat.meeting)} of {len(cat.candidates)} "
         f"candidates meet it"
     )
@@ -127,7 +114,7 @@ def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
     for c, rec in zip(cat.everything, cat.to_records(), strict=True):
         marks = {best.name: ' class="best"', "opt": ' class="opt"'}
         cls = marks.get(rec["name"], "")
-        rec = {**rec, "meets": ("✓" if c.meets else "✗") if _measured(cat) else "–"}
+        rec = {**rec, "meets": ("✓" if c.meets else "✗") if cat.measured else "–"}
         cells = "".join(
             f"<td{' class=miss' if k == 'meets' and not c.meets else ''}>{_cell(rec[k], f)}</td>"
             for k, _, f in _COLUMNS
@@ -149,7 +136,7 @@ def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
     verdict = f"Its measured settling time is {ts:.4g}" + (
         f" against the target {cat.settling_time:.4g}." if cat.settling_time is not None else "."
     )
-    if _measured(cat) and not cat.best_meets:
+    if cat.measured and not cat.best_meets:
         verdict += (
             " <b>No candidate meets the specification as measured</b>: this is the least J"
             " of them all."
