@@ -367,5 +367,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_response, m)?)?;
     m.add_function(wrap_pyfunction!(time_sweep, m)?)?;
     m.add("PARALLEL_THRESHOLD", crate::PARALLEL_THRESHOLD)?;
+    // The one place the version is written is Cargo.toml.
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

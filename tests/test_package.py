@@ -58,3 +58,19 @@ def test_every_imported_package_is_a_declared_dependency():
     assert third_party <= set(floors), third_party - set(floors)
     if "np.trapezoid" in sources:  # new in NumPy 2.0
         assert int(floors["numpy"].split(".")[0]) >= 2
+
+
+def test_version_is_written_once_in_cargo_and_reaches_the_metadata():
+    from importlib.metadata import version
+
+    import pytest
+
+    tomllib = pytest.importorskip("tomllib")
+    root = Path(__file__).resolve().parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    cargo = tomllib.loads((root / "Cargo.toml").read_text())["package"]
+    assert "version" not in project and "version" in project["dynamic"]
+    assert hinfpi.__version__ == cargo["version"] == version("hinfpi")
+    # What a package index shows: licence file, links, classifiers, keywords.
+    assert (root / project["license-files"][0]).is_file()
+    assert project["urls"] and project["classifiers"] and project["keywords"]

@@ -9,6 +9,7 @@ dead time is treated exactly throughout, on a Rust core.
 from __future__ import annotations
 
 from . import errors, examples
+from ._native import __version__ as __version__  # written once, in Cargo.toml
 from .batch import design_many
 from .catalogue import Candidate, Catalogue, catalogue, settling_sigma
 from .criterion import frequency_grid, sensitivity_peak
@@ -81,5 +82,3 @@ __all__ = [
     "errors",
     "examples",
 ]
-
-__version__ = "0.1.0"

@@ -4,6 +4,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 PARALLEL_THRESHOLD: int
+__version__: str
 
 def validate_plant(
     num: NDArray[np.float64], den: NDArray[np.float64], delay: float
