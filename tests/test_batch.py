@@ -88,6 +88,12 @@ def test_batch_cli(tmp_path, capsys):
     data = json.loads((out / "high.json").read_text())
     ref = hinfpi.catalogue(hinfpi.Plant([1.5], [84.3, 19.7, 1], 6.0), settling_time=120, n=3)
     assert data["candidates"] == ref.to_records()
+    # The best controller in ideal form too: Ti = kp/ki.
+    import csv
+
+    best = next(csv.DictReader(rows))
+    assert float(best["Kc"]) == float(best["kp"])
+    assert float(best["Ti_s"]) == pytest.approx(float(best["kp"]) / float(best["ki"]), rel=1e-12)
 
 
 def test_dask_distributed_executor():

@@ -1,6 +1,11 @@
+import csv
+import html
+import io
 import json
 import math
+import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -291,3 +296,105 @@ def test_design_marks_the_candidates_that_miss(report):
     assert "meets   3 of 6 candidates" in stdout
     page = (out / "report.html").read_text()
     assert "C2, C4, C6 miss it" in page and page.count("class=miss") == 3
+
+
+CSTR_TEXT = "1.308 e^{-4.896 s} / ((13.515 s + 1)(6.241 s + 1))"
+
+
+def test_every_place_gives_the_ideal_form_and_the_written_plant(report):
+    out, stdout = report
+    data = json.loads((out / "catalogue.json").read_text())
+    assert data["time_unit"] == "s" and data["plant_text"] == CSTR_TEXT
+    for c in data["candidates"]:
+        assert c["Kc"] == c["kp"] and c["Ti_s"] == pytest.approx(c["kp"] / c["ki"], rel=1e-12)
+        assert c["PB_pct"] == pytest.approx(100 / c["kp"])
+        assert c["reset_per_s"] == pytest.approx(c["ki"] / c["kp"])
+    rows = list(csv.DictReader(io.StringIO((out / "catalogue.csv").read_text())))
+    assert float(rows[0]["Ti_s"]) == pytest.approx(data["candidates"][0]["Ti_s"])
+    assert "Ti [s]" in stdout and f"plant   {CSTR_TEXT}" in stdout
+    page = (out / "report.html").read_text()
+    written = "1.308 e<sup>−4.896 s</sup> / ((13.515 s + 1)(6.241 s + 1))"
+    assert "<th>Kc</th><th>Ti [s]</th>" in page and written in page
+    assert "Ti is given in seconds" in page
+
+
+def test_time_unit_minutes(tmp_path, capsys):
+    argv = ["design", "--example", "cstr", "--settling-time", "90", "--n", "2"]
+    assert main([*argv, "--time-unit", "min", "--out", str(tmp_path)]) == 0
+    stdout = capsys.readouterr().out
+    data = json.loads((tmp_path / "catalogue.json").read_text())
+    assert data["time_unit"] == "min"
+    c = data["candidates"][0]
+    assert c["Ti_min"] == pytest.approx(c["kp"] / c["ki"] / 60.0, rel=1e-12)
+    assert c["reset_per_min"] == pytest.approx(60.0 * c["ki"] / c["kp"], rel=1e-12)
+    assert "Ti [min]" in stdout and "Ti [min]" in (tmp_path / "report.html").read_text()
+    with pytest.raises(SystemExit) as stop:
+        main([*argv, "--time-unit", "h", "--out", str(tmp_path)])
+    assert stop.value.code == 2 and "--time-unit" in capsys.readouterr().err
+
+
+#: Runs in the page once it has loaded: what a reader would see go wrong.
+_CHECK = """<script>
+window.addEventListener("load", async () => {
+  const loads = (src) => new Promise((done) => {
+    const im = new Image(); im.onload = () => done(im.naturalWidth > 0);
+    im.onerror = () => done(false); im.src = src; });
+  const figures = [...document.querySelectorAll("figure")].map((f) => {
+    const g = f.querySelector("svg, img");
+    const b = g ? g.getBoundingClientRect() : {width: 0, height: 0};
+    return g !== null && b.width > 100 && b.height > 100; });
+  const inner = [...document.querySelectorAll("svg image")].map(
+    (i) => i.getAttribute("xlink:href") || i.getAttribute("href"));
+  const r = {figures, images: await Promise.all([
+      ...[...document.images].map((i) => i.complete && i.naturalWidth > 0),
+      ...inner.map(loads)]),
+    scroll: document.documentElement.scrollWidth, width: window.innerWidth,
+    rows: document.querySelectorAll("tbody tr").length,
+    rec: (document.querySelector(".rec") || {textContent: ""}).textContent};
+  const pre = document.createElement("pre"); pre.id = "hinfpi-check";
+  pre.textContent = JSON.stringify(r); document.body.appendChild(pre);
+});
+</script>"""
+
+
+def test_report_in_a_real_browser(report):
+    browser = next(
+        (
+            shutil.which(b)
+            for b in ("chromium", "chromium-browser", "google-chrome")
+            if shutil.which(b)
+        ),
+        None,
+    )
+    if browser is None:
+        if os.environ.get("HINFPI_REQUIRE_BROWSER"):
+            pytest.fail("HINFPI_REQUIRE_BROWSER is set and no Chromium is on PATH")
+        pytest.skip("no Chromium on PATH (.ci/run installs Debian's chromium)")
+    out, _ = report
+    page = (out / "report.html").read_text()
+    check = out / "browser-check.html"  # beside the page: the same relative links
+    check.write_text(page.replace("</body>", _CHECK + "</body>"))
+    for width in (1366, 1280):  # the common laptop screens
+        r = subprocess.run(
+            [
+                browser,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                f"--window-size={width},800",
+                "--virtual-time-budget=15000",
+                "--dump-dom",
+                check.as_uri(),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        dom = re.search(r'<pre id="hinfpi-check">(.*?)</pre>', r.stdout, re.S)
+        assert dom, r.stderr[-2000:]
+        seen = json.loads(html.unescape(dom.group(1)))
+        assert len(seen["figures"]) == 6 and all(seen["figures"]), seen["figures"]
+        assert all(seen["images"]), seen["images"]
+        assert seen["scroll"] <= seen["width"], (width, seen["scroll"])
+        assert seen["rows"] == 7  # C1…C6 and opt
+        assert "Recommended" in seen["rec"] and "Kc" in seen["rec"]

@@ -113,3 +113,73 @@ def test_measured_settling_contour_follows_the_slider(ex):
     ex.slider.set_val(0.5 * ex.sigma)
     assert ex.measured.meets(math.log(50) / ex.sigma).sum() > before
     assert f"{math.log(50) / ex.sigma:.3g}" in ex.ax_plane.get_title()
+
+
+def _fill(ex):
+    """The share of each axis of the view that the region's bounding box fills."""
+    kp0, kp1, ki0, ki1 = ex.region.bounds
+    (x0, x1), (y0, y1) = ex.ax_plane.get_xlim(), ex.ax_plane.get_ylim()
+    return (kp1 - kp0) / (x1 - x0), (ki1 - ki0) / (y1 - y0)
+
+
+def test_view_frames_the_region_and_follows_it(ex):
+    # Independently: the region at this sigma, decomposed afresh.
+    reg = hinfpi.region(ex.plant, ex.sigma)
+    np.testing.assert_allclose(ex.region.bounds, reg.bounds, rtol=1e-9)
+    assert min(_fill(ex)) >= 0.4, _fill(ex)
+    # The view holds the whole region.
+    (x0, x1), (y0, y1) = ex.ax_plane.get_xlim(), ex.ax_plane.get_ylim()
+    kp0, kp1, ki0, ki1 = reg.bounds
+    assert x0 < kp0 and kp1 < x1 and y0 < ki0 and ki1 < y1
+    # A smaller sigma, a larger region: the view reframes to it.
+    ex.slider.set_val(0.3 * ex.sigma)
+    assert min(_fill(ex)) >= 0.4
+    np.testing.assert_allclose(ex.region.bounds, hinfpi.region(ex.plant, ex.sigma).bounds)
+
+
+def test_keys_zoom_out_and_fit(ex):
+    framed = (*ex.ax_plane.get_xlim(), *ex.ax_plane.get_ylim())
+    _key(ex, "z")
+    stab = hinfpi.region(ex.plant, 0.0).window
+    assert ex.ax_plane.get_xlim() == pytest.approx(stab[:2])
+    assert ex.ax_plane.get_ylim() == pytest.approx(stab[2:])
+    assert min(_fill(ex)) < 0.4  # the sliver of the Ts = 90 region, as the issue saw it
+    _key(ex, "f")
+    assert (*ex.ax_plane.get_xlim(), *ex.ax_plane.get_ylim()) == pytest.approx(framed)
+
+
+def test_colour_bar_shows_the_map(ex):
+    assert ex.cbar is not None and ex.cbar.mappable is ex.mesh
+    shown = ex.mesh.get_array()
+    assert ex.cbar.norm.vmin == pytest.approx(shown.min())
+    assert ex.cbar.norm.vmax == pytest.approx(shown.max())
+
+
+def test_settling_time_slider_drives_sigma(ex):
+    ex.ts_slider.set_val(120.0)
+    assert ex.sigma == pytest.approx(np.log(50) / 120.0)
+    ex.slider.set_val(0.05)
+    assert ex.ts_slider.val == pytest.approx(np.log(50) / 0.05)
+    assert "78.2" in ex.ax_plane.get_title()  # ln(50)/0.05 = 78.24
+
+
+def test_clicked_controller_table(ex):
+    _click(ex, 0.3, 0.025)
+    kp, ki = ex.selected
+    m = hinfpi.margins(ex.plant, kp, ki)
+    ref = hinfpi.step_response(ex.plant, kp, ki)
+    load = hinfpi.step_response(ex.plant, kp, ki, input="load")
+    want = {
+        "Kc": kp,
+        "Ti [s]": kp / ki,
+        "J": hinfpi.sensitivity_peak(ex.plant, kp, ki)[0],
+        "Ms": m.ms,
+        "PM [°]": m.phase_margin,
+        "DM": m.delay_margin,
+        "Ts meas": ref.settling_time,
+        "load IAE": load.iae,
+    }
+    for k, v in want.items():
+        assert ex.info[k] == pytest.approx(v, rel=1e-9), k
+    texts = [c.get_text().get_text() for c in ex.ax_table.tables[0].get_celld().values()]
+    assert "Ti [s]" in texts and f"{kp / ki:.4g}" in texts

@@ -12,9 +12,11 @@ from . import errors, examples
 from ._native import __version__ as __version__  # written once, in Cargo.toml
 from .batch import design_many
 from .catalogue import Candidate, Catalogue, catalogue, settling_sigma
+from .controller import PI
 from .criterion import frequency_grid, sensitivity_peak
 from .delays import DelayModel, Kautz, Laguerre, Pade, PadeCascade
 from .explorer import Explorer, explore
+from .formatting import format_plant
 from .margins import Margins, margins
 from .optimize import MaxKi, Optimum, iso_j, max_ki, optimize
 from .plant import Plant
@@ -79,6 +81,8 @@ __all__ = [
     "settling_sigma",
     "Margins",
     "MaxDecay",
+    "PI",
+    "format_plant",
     "errors",
     "examples",
 ]

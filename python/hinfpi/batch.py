@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import functools
 import json
+import math
 import re
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor
@@ -13,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from .catalogue import Catalogue, catalogue
+from .controller import TimeUnit
 from .errors import ArgumentError, ArgumentTypeError, HinfpiError
 from .plant import Plant
 
@@ -142,21 +144,30 @@ def file_names(names: Sequence[str]) -> list[str]:
     return stems
 
 
-def summary(names: list[str], cats: list[Catalogue]) -> list[dict[str, Any]]:
-    """One row per plant: the best candidate and the optimum."""
+def summary(
+    names: list[str], cats: list[Catalogue], time_unit: TimeUnit = "s"
+) -> list[dict[str, Any]]:
+    """One row per plant: the best candidate (parallel and ideal form, Ti in
+    ``time_unit``) and the optimum; the same columns in every row (None where
+    a plant has no optimum)."""
     rows = []
     for name, cat in zip(names, cats, strict=True):
-        best = cat.best
-        row = {
-            "plant": name,
-            "sigma": cat.sigma,
-            "best": best.name,
-            "kp": best.kp,
-            "ki": best.ki,
-            "J": best.J,
-            "settling_time": best.reference.settling_time,
-        }
-        if cat.optimum is not None:
-            row |= {"opt_kp": cat.optimum.kp, "opt_ki": cat.optimum.ki, "opt_J": cat.optimum.J}
-        rows.append(row)
+        best, opt = cat.best, cat.optimum
+        ti = best.pi.ti(time_unit)
+        rows.append(
+            {
+                "plant": name,
+                "sigma": cat.sigma,
+                "best": best.name,
+                "kp": best.kp,
+                "ki": best.ki,
+                "Kc": best.pi.Kc,
+                f"Ti_{time_unit}": ti if math.isfinite(ti) else None,
+                "J": best.J,
+                "settling_time": best.reference.settling_time,
+                "opt_kp": None if opt is None else opt.kp,
+                "opt_ki": None if opt is None else opt.ki,
+                "opt_J": None if opt is None else opt.J,
+            }
+        )
     return rows

@@ -15,6 +15,7 @@ import shapely
 
 from ._arrays import integer, real_number
 from ._json import dumps
+from .controller import PI, TimeUnit
 from .criterion import _check_w1, _plant_frequencies, sensitivity_peak
 from .errors import ArgumentError, ArgumentTypeError, SpecificationError
 from .margins import Margins, margins
@@ -182,9 +183,15 @@ class Candidate:
         """Meets every measured bound given (True when none is)."""
         return self.meets_settling_time is not False and self.meets_overshoot is not False
 
-    def record(self, target: float | None) -> dict[str, Any]:
-        """A flat row for tables: gains, J, margins and response metrics."""
-        m = self.margins
+    @property
+    def pi(self) -> PI:
+        """The controller, to read in ideal form (Kc, Ti) or as PB and reset rate."""
+        return PI(self.kp, self.ki)
+
+    def record(self, target: float | None, time_unit: TimeUnit = "s") -> dict[str, Any]:
+        """A flat row for tables: gains in parallel and ideal form (Ti and the
+        reset rate in ``time_unit``), J, margins and response metrics."""
+        m, pi = self.margins, self.pi
 
         def num(x: float | None) -> float | None:
             return None if x is None or not math.isfinite(x) else float(x)
@@ -193,6 +200,10 @@ class Candidate:
             "name": self.name,
             "kp": self.kp,
             "ki": self.ki,
+            "Kc": pi.Kc,
+            f"Ti_{time_unit}": num(pi.ti(time_unit)),
+            "PB_pct": num(pi.PB),
+            f"reset_per_{time_unit}": num(pi.reset_rate(time_unit)),
             "omega": None if self.s is None else self.s.imag,
             "J": num(self.J),
             "w_J": num(self.w_J),
@@ -306,13 +317,17 @@ class Catalogue:
         """Whether :attr:`best` meets the specification as measured."""
         return self.best.meets
 
-    def to_records(self) -> list[dict[str, Any]]:
-        """One row per candidate, then the optimum's."""
-        return [c.record(self.settling_time) for c in self.everything]
+    def to_records(self, time_unit: TimeUnit = "s") -> list[dict[str, Any]]:
+        """One row per candidate, then the optimum's; Ti in ``time_unit``."""
+        return [c.record(self.settling_time, time_unit) for c in self.everything]
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, time_unit: TimeUnit = "s") -> dict[str, Any]:
+        """Everything, JSON-ready; the plant's time unit is taken as seconds
+        and Ti and the reset rates are given in ``time_unit``."""
         return {
             "plant": self.plant.to_dict(),
+            "plant_text": str(self.plant),
+            "time_unit": time_unit,
             "sigma": self.sigma,
             "zeta": self.zeta,
             "settling_time": self.settling_time,
@@ -327,14 +342,14 @@ class Catalogue:
             "optimum": None if self.optimum is None else self.optimum.name,
             "optimum_note": self.optimum_note,
             "tradeoff": None if self.tradeoff is None else self.tradeoff.to_dict(),
-            "candidates": self.to_records(),
+            "candidates": self.to_records(time_unit),
         }
 
-    def to_json(self) -> str:
-        return dumps(self.to_dict(), indent=2)
+    def to_json(self, time_unit: TimeUnit = "s") -> str:
+        return dumps(self.to_dict(time_unit), indent=2)
 
-    def to_csv(self) -> str:
-        rows = self.to_records()
+    def to_csv(self, time_unit: TimeUnit = "s") -> str:
+        rows = self.to_records(time_unit)
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -438,14 +453,14 @@ def catalogue(
         :data:`MAX_CANDIDATES`.
     w1 : float
         Band of J (``inf``: Ms).
-    placement : {"boundary", "interior", "pareto"} or sequence of (kp, ki)
+    placement : {"boundary", "interior", "pareto"} or sequence of (kp, ki) or PI
         ``"boundary"``: evenly along the complex-root boundary where it bounds
         the region, so each candidate has a root pair at ``-sigma ± jω`` (the
         seed's choice). ``"interior"``: along the region's mid-line (see
         ``_interior_points``). ``"pareto"``: evenly in J along the front of
         J against load IAE among the controllers that meet the measured
         specification (without one, those of the sigma region). Or explicit
-        pairs.
+        controllers: (kp, ki) pairs or :class:`~hinfpi.PI` objects.
     optimum : bool, default True
         Also add the marked extra candidate "opt": the least J over every
         stabilising PI whose measured response meets the settling time and
@@ -590,7 +605,10 @@ def _placement(
             )
     else:
         try:
-            pairs = [(real_number(a, "kp"), real_number(b, "ki")) for a, b in placement]
+            pairs = [
+                (real_number(a, "kp"), real_number(b, "ki"))
+                for a, b in ((c.kp, c.ki) if isinstance(c, PI) else c for c in placement)
+            ]
         except (TypeError, ValueError):
             raise ArgumentTypeError(
                 "placement: explicit controllers must be (kp, ki) pairs"

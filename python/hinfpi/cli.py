@@ -21,6 +21,7 @@ from .catalogue import (
     catalogue,
     specification,
 )
+from .controller import TIME_UNITS
 from .criterion import _check_w1
 from .delays import DelayModel, Kautz, Laguerre, Pade, PadeCascade
 from .errors import HinfpiError
@@ -81,6 +82,16 @@ def _add_plant(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_time_unit(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--time-unit",
+        choices=sorted(TIME_UNITS),
+        default="s",
+        help="unit of the integral time Ti and the reset rate (the model's time is taken as "
+        "seconds; default s)",
+    )
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="hinfpi",
@@ -125,6 +136,7 @@ def _parser() -> argparse.ArgumentParser:
         "that meet the measured specification",
     )
     d.add_argument("--out", default="hinfpi-report", help="output folder (default hinfpi-report)")
+    _add_time_unit(d)
     r = sub.add_parser(
         "region",
         help="the admissible region and the fastest reachable decay",
@@ -145,6 +157,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_plant(e)
     e.add_argument("--w1", type=float, default=math.inf, help="upper edge of J's band (inf: Ms)")
     e.add_argument("--out", default="hinfpi-explore", help="where 's' saves the report")
+    _add_time_unit(e)
     b = sub.add_parser(
         "batch",
         help="designs for many plants from a CSV or JSON file",
@@ -162,6 +175,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--w1", type=float, default=math.inf, help="upper edge of J's band (inf: Ms)")
     b.add_argument("--jobs", type=int, default=0, help="worker processes (default: one per core)")
     b.add_argument("--out", default="hinfpi-batch", help="output folder (default hinfpi-batch)")
+    _add_time_unit(b)
     return p
 
 
@@ -239,19 +253,21 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     )
     for bar in bars:
         bar.close()
-    files = write_report(cat, out)
+    unit = args.time_unit
+    files = write_report(cat, out, unit)
     print(f"plant   {plant}")
     rule = cat.rule.split(":")[0]
     print(f"spec    sigma = {cat.sigma:.5g} ({rule})")
     measured = cat.measured
     print(
-        f"{'':4}{'kp':>10}{'ki':>10}{'J':>9}{'Ms':>7}{'PM':>7}{'Ts meas':>9}{'overshoot':>10}"
-        + ("  meets" if measured else "")
+        f"{'':4}{'kp':>10}{'ki':>10}{'Kc':>9}{f'Ti [{unit}]':>10}{'J':>9}{'Ms':>7}{'PM':>7}"
+        f"{'Ts meas':>9}{'overshoot':>10}" + ("  meets" if measured else "")
     )
-    for c, rec in zip(cat.everything, cat.to_records(), strict=True):
-        ts = rec["settling_time"]
+    for c, rec in zip(cat.everything, cat.to_records(unit), strict=True):
+        ts, ti = rec["settling_time"], rec[f"Ti_{unit}"]
         print(
-            f"{rec['name']:<4}{rec['kp']:>10.4g}{rec['ki']:>10.4g}{rec['J']:>9.4f}"
+            f"{rec['name']:<4}{rec['kp']:>10.4g}{rec['ki']:>10.4g}{rec['Kc']:>9.4g}"
+            f"{(f'{ti:.4g}' if ti is not None else 'inf'):>10}{rec['J']:>9.4f}"
             f"{rec['Ms']:>7.3f}{rec['phase_margin_deg']:>7.1f}"
             f"{(f'{ts:.4g}' if ts is not None else 'inf'):>9}{rec['overshoot_pct']:>9.2f}%"
             + (("  yes" if c.meets else "  NO") if measured else "")
@@ -266,7 +282,10 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             print("        none meets it: best is the least J of all")
     if cat.optimum_note:
         print(f"opt     {cat.optimum_note}")
-    print(f"best    {best.name}: kp = {best.kp:.6g}, ki = {best.ki:.6g}, J = {best.J:.6g}")
+    print(
+        f"best    {best.name}: kp = {best.kp:.6g}, ki = {best.ki:.6g} (Kc = {best.kp:.6g}, "
+        f"Ti = {best.pi.ti(unit):.5g} {unit}), J = {best.J:.6g}"
+    )
     print(f"report  {files['report.html']}")
     return 0
 
@@ -331,17 +350,19 @@ def _batch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             n=args.n,
             w1=args.w1,
         )
-    rows = summary(names, cats)
+    unit = args.time_unit
+    rows = summary(names, cats, unit)
     with open(out / "summary.csv", "w", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     for stem, cat in zip(file_names(names), cats, strict=True):
-        (out / f"{stem}.json").write_text(cat.to_json(), encoding="utf-8")
+        (out / f"{stem}.json").write_text(cat.to_json(unit), encoding="utf-8")
     for r in rows:
+        ti = r[f"Ti_{unit}"]
         print(
             f"{r['plant']:<12} {r['best']:<4} kp = {r['kp']:<10.4g} ki = {r['ki']:<10.4g} "
-            f"J = {r['J']:.4f}"
+            f"Ti = {(f'{ti:.4g}' if ti is not None else 'inf'):<8} {unit:<3} J = {r['J']:.4f}"
         )
     print(f"summary {out / 'summary.csv'}")
     return 0
@@ -353,7 +374,14 @@ def _explore(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     plant = _plant(parser, args)
     sigma = _sigma(args, plant)
     _check_w1(args.w1, plant)
-    explore(plant, sigma=sigma, zeta=args.zeta, w1=args.w1, out=_out(parser, args.out, keep=False))
+    explore(
+        plant,
+        sigma=sigma,
+        zeta=args.zeta,
+        w1=args.w1,
+        out=_out(parser, args.out, keep=False),
+        time_unit=args.time_unit,
+    )
     return 0
 
 

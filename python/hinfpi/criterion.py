@@ -9,6 +9,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _native
 from ._arrays import finite_array, gain_pair, integer, real_number
+from .controller import PI, gains
 from .errors import ArgumentError
 from .plant import Plant
 from .region import _check_plant
@@ -115,8 +116,8 @@ def frequency_grid(
 
 def sensitivity_peak(
     plant: Plant,
-    kp: ArrayLike,
-    ki: ArrayLike,
+    kp: ArrayLike | PI,
+    ki: ArrayLike | None = None,
     *,
     w1: float = math.inf,
     w: ArrayLike | None = None,
@@ -128,7 +129,8 @@ def sensitivity_peak(
     plant : Plant
         With the exact delay, if it has one.
     kp, ki : array_like
-        Controllers; they broadcast.
+        Controllers; they broadcast. Or a :class:`~hinfpi.PI` as ``kp``
+        and no ``ki``.
     w1 : float, default inf
         Upper edge of the band; ``inf`` gives Ms = ‖S‖∞.
     w : array_like, optional
@@ -144,7 +146,7 @@ def sensitivity_peak(
     """
     plant = _check_plant(plant)
     w1 = _check_w1(w1, plant)
-    p, i, shape = gain_pair(kp, ki)
+    p, i, shape = gain_pair(*gains(kp, ki))
     grid = (
         frequency_grid(plant, p, i, w1=w1)
         if w is None

@@ -1,12 +1,17 @@
 """The interactive explorer: one matplotlib window over the (kp, ki) plane.
 
-* Left: J over the admissible region for the current σ, its boundary and
-  exact iso-J curves.
-* Click a point: its reference and load responses, its Bode magnitude and
-  its metrics appear on the right.
-* The slider sets σ.
+* Left: J over the admissible region for the current σ (with its colour
+  bar), the region's boundary, exact iso-J curves and the measured region
+  {settling time ≤ Ts}. The view frames the admissible region, padded, and
+  follows it when σ changes.
+* Click a point: a table of its settings (kp, ki, Kc, Ti), J, margins and
+  measured responses, its reference and load responses and its Bode
+  magnitude appear on the right.
+* Two linked sliders: the settling time Ts, and σ = ln(50)/Ts.
 * Keys: ``a`` adds the selected point to the catalogue, ``c`` clears it,
-  ``s`` saves the report of the added points (``write_report``) into ``out``.
+  ``s`` saves the report of the added points (``write_report``) into ``out``,
+  ``f`` fits the view to the region again, ``z`` zooms out to the stability
+  region (σ = 0) until the next ``f``.
 
 Everything goes through matplotlib's event system, so the explorer runs (and
 is tested) headless on the Agg backend with synthetic events.
@@ -22,6 +27,8 @@ import numpy as np
 
 from ._arrays import integer
 from .catalogue import catalogue, specification
+from .controller import PI, TimeUnit
+from .criterion import sensitivity_peak
 from .errors import ArgumentError
 from .margins import loop_response, margins
 from .optimize import MAX_GRID, iso_j
@@ -37,6 +44,10 @@ __all__ = ["Explorer", "explore"]
 
 #: The iso-J levels drawn when they fall inside the map's range.
 LEVELS = (1.1, 1.2, 1.3, 1.4, 1.6, 1.8, 2.0, 2.5, 3.0)
+#: The view pads the region's bounding box by this fraction of its size per side.
+PAD = 0.12
+#: ln(1/band) for the 2 % band: Ts = SETTLE / σ.
+SETTLE = math.log(50.0)
 
 
 class Explorer:
@@ -51,43 +62,56 @@ class Explorer:
         w1: float = math.inf,
         grid: int = 120,
         out: str | Path = "hinfpi-explore",
+        time_unit: TimeUnit = "s",
     ) -> None:
         import matplotlib.pyplot as plt
         from matplotlib.widgets import Slider
 
         grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
+        PI(1.0, 1.0).ti(time_unit)  # a bad unit fails here, not at the first click
         self.plant, self.zeta, self.w1, self.grid, self.out = plant, zeta, w1, grid, Path(out)
+        self.time_unit = time_unit
         self.added: list[tuple[float, float]] = []
         self.selected: tuple[float, float] | None = None
+        self.info: dict[str, float] = {}
         self.saved: dict[str, Path] = {}
+        self.zoomed = False
         reach = max_decay(plant).sigma
         if not reach > 0:
             raise ArgumentError("plant: no PI stabilises it, there is nothing to explore")
-        self.window = region(plant, 0.0, zeta=zeta).window
-        # The measured responses do not depend on sigma: one map, whose
-        # contour at Ts = ln(50)/sigma follows the slider. Loops slower than
-        # 10 times the longest Ts the slider offers are cut there.
-        kp0, kp1, ki0, ki1 = self.window
-        self.measured = time_sweep(
-            plant,
-            np.linspace(kp0, kp1, grid),
-            np.linspace(ki0, ki1, grid),
-            max_horizon=10.0 * math.log(50.0) / (0.05 * reach),
-        )
-        self.fig = plt.figure(figsize=(13, 7.5), layout="constrained")
-        gs = self.fig.add_gridspec(3, 2, width_ratios=(1.35, 1.0))
+        self.stability_window = region(plant, 0.0, zeta=zeta).window
+        # Loops slower than 10 times the longest Ts the sliders offer are cut there.
+        self.max_horizon = 10.0 * SETTLE / (0.05 * reach)
+        self._measured: dict[tuple[float, float, float, float], Any] = {}
+        self.fig = plt.figure(figsize=(13, 8), layout="constrained")
+        # The bottom strip is the sliders': the layout keeps the axes above it.
+        self.fig.get_layout_engine().set(rect=(0.0, 0.06, 1.0, 0.94))
+        gs = self.fig.add_gridspec(4, 2, width_ratios=(1.35, 1.0), height_ratios=(0.8, 1, 1, 1))
         self.ax_plane = self.fig.add_subplot(gs[:, 0])
-        self.ax_ref = self.fig.add_subplot(gs[0, 1])
-        self.ax_load = self.fig.add_subplot(gs[1, 1])
-        self.ax_bode = self.fig.add_subplot(gs[2, 1])
-        self.ax_slider = self.fig.add_axes((0.06, 0.005, 0.4, 0.025))
-        self.slider = Slider(
-            self.ax_slider, "σ", 0.0, 0.98 * reach, valinit=min(sigma, 0.98 * reach)
+        self.ax_table = self.fig.add_subplot(gs[0, 1])
+        self.ax_ref = self.fig.add_subplot(gs[1, 1])
+        self.ax_load = self.fig.add_subplot(gs[2, 1])
+        self.ax_bode = self.fig.add_subplot(gs[3, 1])
+        self.ax_table.set_axis_off()
+        self.ax_slider = self.fig.add_axes((0.06, 0.03, 0.36, 0.02))
+        self.ax_ts = self.fig.add_axes((0.06, 0.005, 0.36, 0.02))
+        top = 0.98 * reach
+        self.slider = Slider(self.ax_slider, "σ", 0.0, top, valinit=min(sigma, top))
+        ts_min = SETTLE / top
+        self.ts_slider = Slider(
+            self.ax_ts,
+            "Ts",
+            ts_min,
+            20.0 * ts_min,
+            valinit=min(max(SETTLE / max(self.slider.val, 1e-300), ts_min), 20.0 * ts_min),
         )
         self.slider.on_changed(self.set_sigma)
+        self.ts_slider.on_changed(self.set_settling_time)
         self.fig.canvas.mpl_connect("button_press_event", self._on_click)
         self.fig.canvas.mpl_connect("key_press_event", self._on_key)
+        self.cbar = None
         self.set_sigma(self.slider.val)
+        self.cbar = self.fig.colorbar(self.mesh, ax=self.ax_plane, label="J", shrink=0.8)
         # The right panels' labels as they will be, so that the layout leaves room.
         for ax, label in (
             (self.ax_ref, "y (reference step)"),
@@ -106,14 +130,72 @@ class Explorer:
     def sigma(self) -> float:
         return float(self.slider.val)
 
+    @property
+    def settling_time(self) -> float:
+        """The Ts that σ stands for, ln(50)/σ (inf at σ = 0)."""
+        return SETTLE / self.sigma if self.sigma > 0 else math.inf
+
+    @property
+    def window(self) -> tuple[float, float, float, float]:
+        """The view: kp0, kp1, ki0, ki1."""
+        return self.frame
+
     # The plane ------------------------------------------------------------
 
+    def set_settling_time(self, ts: float) -> None:
+        """Set σ = ln(50)/Ts (the σ slider follows) and redraw."""
+        self._move(self.slider, SETTLE / ts)
+        self.set_sigma(self.sigma)
+
     def set_sigma(self, sigma: float) -> None:
-        """Recompute the map, the region and the iso-J curves for σ."""
-        kp0, kp1, ki0, ki1 = self.window
+        """Recompute the region for σ, frame it, and redraw the plane."""
+        if sigma > 0:
+            self._move(self.ts_slider, SETTLE / sigma)
+        self.region = region(self.plant, sigma, zeta=self.zeta)
+        self._reframe()
+
+    @staticmethod
+    def _move(slider: Any, value: float) -> None:
+        """Set a slider without firing its callbacks (the sliders drive each other)."""
+        value = min(max(value, slider.valmin), slider.valmax)
+        slider.eventson = False
+        try:
+            slider.set_val(value)
+        finally:
+            slider.eventson = True
+
+    def fit(self) -> None:
+        """Frame the admissible region again (key ``f``)."""
+        self.zoomed = False
+        self._reframe()
+
+    def zoom_out(self) -> None:
+        """Show the whole stability region (key ``z``) until the next :meth:`fit`."""
+        self.zoomed = True
+        self._reframe()
+
+    def _reframe(self) -> None:
+        box = self.region.bounds
+        if self.zoomed or box is None:
+            self.frame = self.stability_window
+        else:
+            kp0, kp1, ki0, ki1 = box
+            dp, di = PAD * (kp1 - kp0), PAD * (ki1 - ki0)
+            self.frame = (kp0 - dp, kp1 + dp, ki0 - di, ki1 + di)
+        self._compute()
+
+    def _compute(self) -> None:
+        """The maps over the frame: J, the admissible mask, the measured
+        responses (cached per frame; they do not depend on σ) and iso-J."""
+        sigma = self.sigma
+        kp0, kp1, ki0, ki1 = self.frame
         kp, ki = np.linspace(kp0, kp1, self.grid), np.linspace(ki0, ki1, self.grid)
         self.sweep = sweep(self.plant, kp, ki, sigma=sigma, zeta=self.zeta, w1=self.w1)
-        self.region = region(self.plant, sigma, zeta=self.zeta, kp=(kp0, kp1), ki=(ki0, ki1))
+        if self.frame not in self._measured:
+            self._measured[self.frame] = time_sweep(
+                self.plant, kp, ki, max_horizon=self.max_horizon
+            )
+        self.measured = self._measured[self.frame]
         self.shown = np.ma.masked_where(
             ~(self.sweep.admissible & np.isfinite(self.sweep.J)), self.sweep.J
         )
@@ -129,6 +211,8 @@ class Explorer:
         ax.clear()
         sw = self.sweep
         self.mesh = ax.pcolormesh(sw.kp, sw.ki, self.shown, shading="nearest", cmap="viridis_r")
+        if self.cbar is not None and self.shown.count():
+            self.cbar.update_normal(self.mesh)
         for poly in self.region.polygons:
             ax.plot(poly[:, 0], poly[:, 1], color="black", lw=1.2)
         for m, curves in self.iso.items():
@@ -136,9 +220,9 @@ class Explorer:
                 ax.plot(c[:, 0], c[:, 1], color="white", lw=0.8)
             if curves:
                 ax.annotate(f"{m:g}", curves[0][len(curves[0]) // 2], color="white", fontsize=8)
-        sigma = self.sigma
+        sigma, ts = self.sigma, self.settling_time
         if sigma > 0:
-            inside = self.measured.meets(math.log(50.0) / sigma).astype(float)
+            inside = self.measured.meets(ts).astype(float)
             if 0 < inside.sum() < inside.size:
                 ax.contour(sw.kp, sw.ki, inside, levels=[0.5], colors="magenta", linewidths=1.5)
         if sw.best is not None:
@@ -147,10 +231,9 @@ class Explorer:
             ax.plot(p, i, "o", color="orange", mec="black")
         if self.selected is not None:
             ax.plot(*self.selected, "+", ms=16, mew=2, color="red")
-        label_plane(ax, self.window)
+        label_plane(ax, self.frame)
         ax.set_title(
-            f"J over Re s < -{sigma:.4g} (Ts ≈ {math.log(50) / sigma:.3g}); magenta: "
-            f"measured Ts ≤ {math.log(50) / sigma:.3g}"
+            f"J over Re s < -{sigma:.4g} (Ts ≈ {ts:.3g}); magenta: measured Ts ≤ {ts:.3g}"
             if sigma > 0
             else "J over the stability region"
         )
@@ -175,6 +258,7 @@ class Explorer:
             ax.set_ylabel(f"y ({what} step)")
         self.ax_ref.axhspan(0.98, 1.02, color="tab:green", alpha=0.15)
         m = self.margins
+        self._table(kp, ki)
         self.ax_ref.set_title(
             f"kp={kp:.4g} ki={ki:.4g}: Ts {self.reference.settling_time:.3g}, "
             f"overshoot {self.reference.overshoot:.2g} %, Ms {m.ms:.3g}, PM {m.phase_margin:.0f}°",
@@ -194,6 +278,37 @@ class Explorer:
         )
         self._draw_plane()
 
+    def _table(self, kp: float, ki: float) -> None:
+        """The clicked controller's settings and figures, as a small table."""
+        pi, m, unit = PI(kp, ki), self.margins, self.time_unit
+        self.info = {
+            "kp": pi.kp,
+            "ki": pi.ki,
+            "Kc": pi.Kc,
+            f"Ti [{unit}]": pi.ti(unit),
+            "J": float(sensitivity_peak(self.plant, kp, ki, w1=self.w1)[0]),
+            "Ms": m.ms,
+            "GM": m.gain_margin,
+            "PM [°]": m.phase_margin,
+            "DM": m.delay_margin,
+            "Ts meas": self.reference.settling_time,
+            "overshoot %": self.reference.overshoot,
+            "load IAE": self.load.iae,
+        }
+        items = [(k, f"{v:.4g}") for k, v in self.info.items()]
+        rows = [sum(items[i : i + 3], ()) for i in range(0, len(items), 3)]
+        ax = self.ax_table
+        ax.clear()
+        ax.set_axis_off()
+        table = ax.table(cellText=rows, loc="center", cellLoc="center")
+        table.auto_set_font_size(False)
+        table.set_fontsize(8.5)
+        table.auto_set_column_width(range(6))
+        for (_, col), cell in table.get_celld().items():
+            if col % 2 == 0:
+                cell.set_text_props(weight="bold")
+                cell.set_facecolor("#eeeeee")
+
     def add(self) -> None:
         """Add the selected point to the catalogue."""
         if self.selected is not None and self.selected not in self.added:
@@ -211,7 +326,7 @@ class Explorer:
             w1=self.w1,
             placement=self.added or "boundary",
         )
-        self.saved = write_report(cat, self.out)
+        self.saved = write_report(cat, self.out, self.time_unit)
         return self.saved
 
     # Events ---------------------------------------------------------------
@@ -221,7 +336,13 @@ class Explorer:
             self.select(event.xdata, event.ydata)
 
     def _on_key(self, event: Any) -> None:
-        actions = {"a": self.add, "s": self.save, "c": self.added.clear}
+        actions = {
+            "a": self.add,
+            "s": self.save,
+            "c": self.added.clear,
+            "f": self.fit,
+            "z": self.zoom_out,
+        }
         if event.key in actions:
             actions[event.key]()
             self._draw_plane()
@@ -236,6 +357,7 @@ def explore(
     w1: float = math.inf,
     grid: int = 120,
     out: str | Path = "hinfpi-explore",
+    time_unit: TimeUnit = "s",
     show: bool = True,
 ) -> Explorer:
     """Open the explorer on a plant; σ starts from ``settling_time`` or ``sigma``.
@@ -244,7 +366,7 @@ def explore(
     """
     plant = _check_plant(plant)
     start = specification(plant, settling_time, sigma)[0]
-    ex = Explorer(plant, start, zeta=zeta, w1=w1, grid=grid, out=out)
+    ex = Explorer(plant, start, zeta=zeta, w1=w1, grid=grid, out=out, time_unit=time_unit)
     if show:
         import matplotlib.pyplot as plt
 

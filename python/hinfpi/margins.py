@@ -11,6 +11,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from ._arrays import real_number
 from ._json import dumps, jsonable
+from .controller import PI, gains
 from .criterion import frequency_grid, sensitivity_peak
 from .plant import Plant
 from .region import _check_plant
@@ -130,13 +131,15 @@ def _phase(f: _Factors, delay: float, w: float) -> float:
     return start + turn(f.zeros) - turn(f.poles) - w * delay
 
 
-def margins(plant: Plant, kp: float, ki: float) -> Margins:
+def margins(plant: Plant, kp: float | PI, ki: float | None = None) -> Margins:
     """Gain, phase and delay margins, Ms and Mt of the PI loop.
 
     Crossovers are located on the default frequency grid (made 8 times
-    denser) and refined by Brent's method on the exact ``L(jω)``.
+    denser) and refined by Brent's method on the exact ``L(jω)``. The
+    controller is ``kp, ki`` or a :class:`~hinfpi.PI` given as ``kp``.
     """
     plant = _check_plant(plant)
+    kp, ki = gains(kp, ki)
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")
     base = frequency_grid(plant, kp, ki)
     w = np.geomspace(base[0], base[-1], 8 * len(base))

@@ -130,6 +130,12 @@ class Plant:
     def to_json(self) -> str:
         return dumps(self.to_dict())
 
+    def __str__(self) -> str:
+        """As engineers write it: ``1.308 e^{-4.896 s} / ((13.515 s + 1)(6.241 s + 1))``."""
+        from .formatting import format_plant
+
+        return format_plant(self)
+
     def __repr__(self) -> str:
         return f"Plant(num={self.num.tolist()}, den={self.den.tolist()}, delay={self.delay})"
 

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from .catalogue import Catalogue
+from .controller import PI, TimeUnit
 from .plots import (
     plot_bode,
     plot_criterion,
@@ -50,6 +51,8 @@ _COLUMNS = (
     ("name", "", "{}"),
     ("kp", "kp", "{:.4g}"),
     ("ki", "ki", "{:.4g}"),
+    ("Kc", "Kc", "{:.4g}"),
+    ("Ti", "Ti [{unit}]", "{:.4g}"),
     ("J", "J", "{:.4f}"),
     ("Ms", "Ms", "{:.3f}"),
     ("Mt", "Mt", "{:.3f}"),
@@ -74,6 +77,12 @@ def _svg_inline(path: Path) -> str:
     """The SVG's markup without its XML prologue, to embed in the page."""
     text = path.read_text(encoding="utf-8")
     return text[text.index("<svg") :]
+
+
+def _written(text: str) -> str:
+    """The formatter's ``e^{-4.9 s}`` and ``s^2`` as HTML superscripts."""
+    text = re.sub(r"e\^\{-(.*?)\}", r"e<sup>−\1</sup>", html.escape(text))
+    return re.sub(r"\^(\d+)", r"<sup>\1</sup>", text)
 
 
 def _optimum_note(cat: Catalogue) -> str:
@@ -108,19 +117,23 @@ def _meets_note(cat: Catalogue) -> str:
     return text + ".</p>"
 
 
-def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
+def _html(cat: Catalogue, svgs: dict[str, str], time_unit: TimeUnit) -> str:
     best = cat.best
     rows = []
-    for c, rec in zip(cat.everything, cat.to_records(), strict=True):
+    for c, rec in zip(cat.everything, cat.to_records(time_unit), strict=True):
         marks = {best.name: ' class="best"', "opt": ' class="opt"'}
         cls = marks.get(rec["name"], "")
-        rec = {**rec, "meets": ("✓" if c.meets else "✗") if cat.measured else "–"}
+        rec = {
+            **rec,
+            "meets": ("✓" if c.meets else "✗") if cat.measured else "–",
+            "Ti": rec[f"Ti_{time_unit}"],
+        }
         cells = "".join(
             f"<td{' class=miss' if k == 'meets' and not c.meets else ''}>{_cell(rec[k], f)}</td>"
             for k, _, f in _COLUMNS
         )
         rows.append(f"<tr{cls}>{cells}</tr>")
-    head = "".join(f"<th>{html.escape(h)}</th>" for _, h, _ in _COLUMNS)
+    head = "".join(f"<th>{html.escape(h.format(unit=time_unit))}</th>" for _, h, _ in _COLUMNS)
     spec = (
         f"settling time T<sub>s</sub> = {cat.settling_time:.4g} → σ = {cat.sigma:.5g}"
         if cat.settling_time is not None
@@ -131,7 +144,9 @@ def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
     zeta = "" if cat.zeta is None else f", minimum damping ζ = {cat.zeta:.3g}"
     band = "∞ (Ms)" if math.isinf(cat.w1) else f"{cat.w1:.4g}"
     plant = cat.plant
-    delay = f" · e<sup>-{plant.delay:.4g} s</sup>" if plant.has_delay else ""
+    num, den = (" ".join(f"{c:.6g}" for c in p) for p in (plant.num, plant.den))
+    polynomial = f"({num}) / ({den})"
+    bti = best.pi.ti(time_unit)
     ts = best.reference.settling_time
     verdict = f"Its measured settling time is {ts:.4g}" + (
         f" against the target {cat.settling_time:.4g}." if cat.settling_time is not None else "."
@@ -152,6 +167,7 @@ def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
 body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em;
        color: #222; }}
 table {{ border-collapse: collapse; font-size: 0.9em; margin: 1em 0; }}
+.scroll {{ overflow-x: auto; }}
 th, td {{ border: 1px solid #ccc; padding: 0.3em 0.6em; text-align: right; }}
 tr.best td {{ background: #ffe9e9; font-weight: 600; }}
 tr.opt td {{ background: #fff6d5; font-style: italic; }}
@@ -161,29 +177,34 @@ figcaption {{ color: #555; font-size: 0.9em; }}
 .rec {{ background: #f3f8f3; border-left: 4px solid #3a3; padding: 0.6em 1em; }}
 </style></head><body>
 <h1>Robust PI design</h1>
-<p><b>Plant</b>: G(s) = ({html.escape(" ".join(f"{c:.6g}" for c in plant.num))}) /
-({html.escape(" ".join(f"{c:.6g}" for c in plant.den))}){delay}
-(coefficients highest power first; dead time treated exactly).</p>
+<p><b>Plant</b>: G(s) = {_written(str(plant))}
+(dead time treated exactly; coefficients, highest power first:
+{html.escape(polynomial)}). Times are in the model's time unit, taken as seconds;
+Ti is given in {"minutes" if time_unit == "min" else "seconds"}.</p>
 <p><b>Specification</b>: {spec}{zeta}. Rule: {html.escape(cat.rule)}.</p>
 <p><b>Criterion</b>: J = sup |S(jω)| over 0 &lt; ω ≤ {band}.
 Candidates placed: {html.escape(cat.placement)}.</p>
-<p class="rec"><b>Recommended</b>: {best.name}, kp = {best.kp:.6g}, ki = {best.ki:.6g}
-(least J = {best.J:.6g}; Ms = {best.margins.ms:.4g}, phase margin
+<p class="rec"><b>Recommended</b>: {best.name}, kp = {best.kp:.6g}, ki = {best.ki:.6g};
+in ideal form Kc = {best.kp:.6g}, Ti = {bti:.5g} {time_unit} (least J = {best.J:.6g};
+Ms = {best.margins.ms:.4g}, phase margin
 {best.margins.phase_margin:.1f}°, gain margin {best.margins.gain_margin:.3g}, delay margin
 {best.margins.delay_margin:.3g}). {verdict}{_optimum_note(cat)}</p>
 {_meets_note(cat)}
-<table><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>
+<div class="scroll"><table><thead><tr>{head}</tr></thead>
+<tbody>{"".join(rows)}</tbody></table></div>
 {figures}
 <p>Data: <a href="catalogue.json">catalogue.json</a>, <a href="catalogue.csv">catalogue.csv</a>.</p>
 </body></html>
 """
 
 
-def write_report(cat: Catalogue, out: str | Path) -> dict[str, Path]:
+def write_report(cat: Catalogue, out: str | Path, time_unit: TimeUnit = "s") -> dict[str, Path]:
     """Write the figures, ``catalogue.json``, ``catalogue.csv`` and
-    ``report.html`` into ``out`` (created if needed). Returns the paths."""
+    ``report.html`` into ``out`` (created if needed). Returns the paths.
+    Ti and reset rates are written in ``time_unit`` ("s" or "min")."""
     import matplotlib.pyplot as plt
 
+    PI(1.0, 1.0).ti(time_unit)  # refuse a bad unit before any work
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
@@ -199,9 +220,12 @@ def write_report(cat: Catalogue, out: str | Path) -> dict[str, Path]:
         svgs[name] = re.sub(r'id="([^"]+)"', rf'id="{name}-\1"', _svg_inline(out / f"{name}.svg"))
         svgs[name] = re.sub(r"url\(#([^)]+)\)", rf"url(#{name}-\1)", svgs[name])
         svgs[name] = re.sub(r'xlink:href="#([^"]+)"', rf'xlink:href="#{name}-\1"', svgs[name])
-    for name, text in (("catalogue.json", cat.to_json()), ("catalogue.csv", cat.to_csv())):
+    for name, text in (
+        ("catalogue.json", cat.to_json(time_unit)),
+        ("catalogue.csv", cat.to_csv(time_unit)),
+    ):
         (out / name).write_text(text, encoding="utf-8")
         written[name] = out / name
-    (out / "report.html").write_text(_html(cat, svgs), encoding="utf-8")
+    (out / "report.html").write_text(_html(cat, svgs, time_unit), encoding="utf-8")
     written["report.html"] = out / "report.html"
     return written

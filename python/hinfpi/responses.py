@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _native
 from ._arrays import finite_array, real_number
 from ._json import dumps, jsonable
+from .controller import PI, gains
 from .delays import Pade
 from .errors import ArgumentError
 from .plant import Plant
@@ -178,8 +179,8 @@ def _grid(plant: Plant, horizon: float) -> tuple[float, int]:
 
 def step_response(
     plant: Plant,
-    kp: float,
-    ki: float,
+    kp: float | PI,
+    ki: float | None = None,
     t: ArrayLike | None = None,
     *,
     input: Literal["reference", "load"] = "reference",
@@ -191,6 +192,7 @@ def step_response(
     ----------
     plant : Plant
     kp, ki : float
+        The controller; or a :class:`~hinfpi.PI` as ``kp`` and no ``ki``.
     t : array_like, optional
         Increasing times from 0 at which to return y and u. Default: the
         internal grid over a horizon from the loop's dynamics
@@ -209,6 +211,7 @@ def step_response(
     the solution at those times, to the same accuracy, not interpolated.
     """
     plant = _check_plant(plant)
+    kp, ki = gains(kp, ki)
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")
     band = real_number(band, "band")
     if not 0 < band < 1:

@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _native
 from ._arrays import gain_pair
 from ._json import dumps
+from .controller import PI, gains
 from .errors import ArgumentError, UncertifiedWarning
 from .plant import Plant
 from .region import _check_plant, region
@@ -20,7 +21,7 @@ from .region import _check_plant, region
 __all__ = ["abscissa", "max_decay", "MaxDecay"]
 
 
-def abscissa(plant: Plant, kp: ArrayLike, ki: ArrayLike) -> NDArray[np.float64]:
+def abscissa(plant: Plant, kp: ArrayLike | PI, ki: ArrayLike | None = None) -> NDArray[np.float64]:
     """Largest real part of the closed-loop roots at each (kp, ki), certified.
 
     Rational loops: all roots of ``s·den + (kp s + ki)·num`` (Aberth–Ehrlich,
@@ -33,7 +34,7 @@ def abscissa(plant: Plant, kp: ArrayLike, ki: ArrayLike) -> NDArray[np.float64]:
     a value returned beyond ~1e-10 of the roots' scale (more where roots
     cluster, to what double precision can resolve). Warm starts only choose
     where Newton begins, so a point gives the same answer inside an array as
-    alone. Vectorised; kp and ki broadcast.
+    alone. Vectorised; kp and ki broadcast (or give a :class:`~hinfpi.PI` as kp).
 
     The loop is the PI loop: with ``ki = 0`` it keeps the controller's root at
     ``s = 0`` (the D-decomposition's real-root boundary), so the abscissa is
@@ -46,7 +47,7 @@ def abscissa(plant: Plant, kp: ArrayLike, ki: ArrayLike) -> NDArray[np.float64]:
         in double precision, with an :class:`~hinfpi.errors.UncertifiedWarning`.
     """
     plant = _check_plant(plant)
-    p, i, shape = gain_pair(kp, ki)
+    p, i, shape = gain_pair(*gains(kp, ki))
     out = _native.abscissa(plant.num, plant.den, plant.delay, p, i).reshape(shape)
     bad = int(np.count_nonzero(np.isnan(out)))
     if bad:
