@@ -14,6 +14,7 @@ from .catalogue import Candidate, Catalogue, catalogue, settling_sigma
 from .criterion import frequency_grid, sensitivity_peak
 from .delays import DelayModel, Kautz, Laguerre, Pade, PadeCascade
 from .explorer import Explorer, explore
+from .identify import Fit, identify
 from .margins import Margins, margins
 from .optimize import MaxKi, Optimum, iso_j, max_ki, optimize
 from .plant import Plant
@@ -21,6 +22,7 @@ from .plots import (
     plot_bode,
     plot_criterion,
     plot_disturbance,
+    plot_fit,
     plot_reference,
     plot_region,
     plot_sweep,
@@ -61,6 +63,9 @@ __all__ = [
     "plot_criterion",
     "plot_bode",
     "plot_tradeoff",
+    "plot_fit",
+    "identify",
+    "Fit",
     "step_response",
     "StepResponse",
     "margins",

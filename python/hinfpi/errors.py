@@ -13,6 +13,7 @@ __all__ = [
     "PlantError",
     "ShapeError",
     "SpecificationError",
+    "IdentificationError",
     "InternalError",
     "UncertifiedWarning",
 ]
@@ -66,3 +67,8 @@ class UncertifiedWarning(HinfpiError, RuntimeWarning):
     """A result could not be certified in double precision (a root on the
     boundary to rounding, or a loop too large for doubles); it is reported as
     NaN, and verdicts built on it err towards instability."""
+
+
+class IdentificationError(ArgumentError):
+    """Step-test data do not determine the model: the response never leaves
+    the noise, or a parameter runs to the edge of its range."""

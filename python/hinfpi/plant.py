@@ -69,6 +69,23 @@ class Plant:
         return cls([k], np.polymul([T1, 1.0], [T2, 1.0]), L)
 
     @classmethod
+    def from_step_data(
+        cls,
+        t: ArrayLike,
+        u: ArrayLike,
+        y: ArrayLike,
+        model: str = "fopdt",
+        *,
+        u0: float | None = None,
+        y0: float | None = None,
+    ) -> Plant:
+        """The model identified from step-test data: ``hinfpi.identify(...).plant``
+        (see :func:`hinfpi.identify` for the arguments and the errors)."""
+        from .identify import identify  # identify builds Plants: import it late
+
+        return identify(t, u, y, model, u0=u0, y0=y0).plant
+
+    @classmethod
     def from_control(cls, sys: Any, delay: float = 0.0) -> Plant:
         """From a SISO continuous-time ``control.TransferFunction`` or ``StateSpace``."""
         import control

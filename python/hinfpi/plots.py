@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from .catalogue import Catalogue
+from .identify import Fit
 from .region import region
 from .sweep import Sweep
 
@@ -19,6 +20,7 @@ __all__ = [
     "plot_criterion",
     "plot_bode",
     "plot_tradeoff",
+    "plot_fit",
 ]
 
 
@@ -345,4 +347,41 @@ def plot_bode(cat: Catalogue, candidate: str | None = None, ax: Any = None) -> A
         a.grid(alpha=0.3, which="both")
     am.legend(fontsize=8, loc="lower left")
     ap.legend(fontsize=8, loc="lower left")
+    return fig
+
+
+def plot_fit(fit: Fit, ax: Any = None) -> Any:
+    """A model identified from step-test data against the data: the measured
+    output and the model's response to the same input above, the residual
+    below.
+
+    ``ax`` is a pair (response axes, residual axes), or None for a new figure.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, (ay, ar) = plt.subplots(
+            2,
+            1,
+            sharex=True,
+            figsize=(7.5, 6),
+            layout="constrained",
+            gridspec_kw={"height_ratios": (3, 1)},
+        )
+    else:
+        ay, ar = ax
+        fig = ay.figure
+    ay.plot(fit.t, fit.y, ".", ms=3, color="grey", label="data")
+    ay.plot(fit.t, fit.y_model, color="tab:blue", lw=1.5, label=f"{fit.model} model")
+    ay.set_ylabel("output y")
+    ay.set_title(
+        f"{fit.model}: {', '.join(fit.describe())}; fit {fit.fit_percent:.1f} %", fontsize=9
+    )
+    ay.legend(fontsize=8, loc="best")
+    ar.plot(fit.t, fit.residual, ".", ms=3, color="tab:red")
+    ar.axhline(0.0, color="grey", lw=0.8)
+    ar.set_ylabel("residual")
+    ar.set_xlabel("time")
+    for a in (ay, ar):
+        a.grid(alpha=0.3)
     return fig
