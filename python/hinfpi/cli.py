@@ -1,7 +1,9 @@
 """Command line.
 
-``hinfpi design`` runs the seed's procedure on a plant and writes the report;
-``hinfpi region`` prints the admissible region and the fastest reachable decay.
+``hinfpi design`` runs the seed's procedure on a plant (given, or identified
+from step-test data) and writes the report; ``hinfpi identify`` fits a model to
+step-test data; ``hinfpi region`` prints the admissible region and the fastest
+reachable decay.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from .catalogue import (
 )
 from .criterion import _check_w1
 from .delays import DelayModel, Kautz, Laguerre, Pade, PadeCascade
-from .errors import HinfpiError
+from .errors import ArgumentError, HinfpiError
+from .identify import MODELS, Fit, identify
 from .plant import Plant
 from .region import region
 from .roots import max_decay
@@ -62,10 +65,30 @@ def _delay_model(text: str) -> DelayModel | None:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _add_plant(p: argparse.ArgumentParser) -> None:
+def _add_columns(p: argparse.ArgumentParser) -> None:
+    """The model and the CSV columns of step-test data."""
+    p.add_argument(
+        "--model",
+        choices=tuple(MODELS),
+        default="fopdt",
+        help="model to identify (default fopdt)",
+    )
+    p.add_argument("--time", default="t", metavar="COLUMN", help="time column (default t)")
+    p.add_argument("--input", default="u", metavar="COLUMN", help="input column (default u)")
+    p.add_argument("--output", default="y", metavar="COLUMN", help="output column (default y)")
+
+
+def _add_plant(p: argparse.ArgumentParser, *, step_data: bool = False) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--example", choices=sorted(_EXAMPLES), help="a plant from the literature")
     src.add_argument("--num", type=_floats, help="numerator coefficients, highest power first")
+    if step_data:
+        src.add_argument(
+            "--step-data",
+            metavar="CSV",
+            help="identify the plant from step-test data (columns by --time, --input, --output)",
+        )
+        _add_columns(p)
     p.add_argument("--den", type=_floats, help="denominator coefficients (with --num)")
     p.add_argument("--delay", type=float, default=0.0, help="dead time (with --num)")
     spec = p.add_mutually_exclusive_group()
@@ -100,12 +123,13 @@ def _parser() -> argparse.ArgumentParser:
         f"{STABILITY_MARGIN:g} x the fastest decay any PI reaches. Writes PNG and SVG figures, "
         "catalogue.json, catalogue.csv and report.html into --out.",
         epilog="examples:\n  hinfpi design --example cstr --settling-time 90 --out cstr-report\n"
+        "  hinfpi design --step-data bump.csv --model sopdt --settling-time 60 --out bump-report\n"
         "  hinfpi design --num 1 --den 10,1 --delay 2 --sigma 0.05 --placement interior\n"
         "  hinfpi design --example cstr --settling-time 90 --delay-model pade-cascade:2 "
         "--zeta 0.5",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    _add_plant(d)
+    _add_plant(d, step_data=True)
     d.add_argument(
         "--overshoot",
         type=float,
@@ -125,6 +149,24 @@ def _parser() -> argparse.ArgumentParser:
         "that meet the measured specification",
     )
     d.add_argument("--out", default="hinfpi-report", help="output folder (default hinfpi-report)")
+    i = sub.add_parser(
+        "identify",
+        help="fit a dead-time model to step-test data",
+        description="Fit an FOPDT, SOPDT, underdamped SOPDT or IPDT model to the samples of a "
+        "bump test (any piecewise-constant input, held from each sample to the next; any "
+        "sampling) by least squares, with the delay continuous. Prints the parameters with "
+        "their standard errors and the fit (NRMSE %%, as MATLAB's compare), and writes fit.png, "
+        "fit.svg and fit.json into --out.",
+        epilog="example: hinfpi identify bump.csv --model sopdt --time time --input valve "
+        "--output level --out bump-fit",
+    )
+    i.add_argument("file", help="CSV file with a header row")
+    _add_columns(i)
+    i.add_argument("--u0", type=float, help="input level before the test (default: u's first)")
+    i.add_argument(
+        "--y0", type=float, help="output level before the test (default: estimated and fitted)"
+    )
+    i.add_argument("--out", default="hinfpi-fit", help="output folder (default hinfpi-fit)")
     r = sub.add_parser(
         "region",
         help="the admissible region and the fastest reachable decay",
@@ -165,8 +207,76 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _plant(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Plant:
-    if args.example:
+def _read_columns(path: str, columns: dict[str, str]) -> dict[str, list[float]]:
+    """The named columns of a CSV file with a header row, as floats; an empty
+    cell is a missing sample (NaN, skipped by the fit). `columns` maps each
+    option (``--time``) to its column's name."""
+    import csv
+
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise ArgumentError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ArgumentError(f"{path}: not a CSV text file ({exc})") from None
+    if not rows:
+        raise ArgumentError(f"{path}: empty file, expected a header row")
+    header = [h.strip() for h in rows[0]]
+    data: dict[str, list[float]] = {}
+    for option, name in columns.items():
+        if name not in header:
+            raise ArgumentError(
+                f"{option}: no column {name!r} in {path} (columns: {', '.join(header)})"
+            )
+        k = header.index(name)
+        values = []
+        for line, row in enumerate(rows[1:], start=2):
+            cell = row[k].strip() if k < len(row) else ""
+            try:
+                values.append(float(cell) if cell else math.nan)
+            except ValueError:
+                raise ArgumentError(
+                    f"{option}: column {name!r} of {path}, line {line}: not a number: {cell!r}"
+                ) from None
+        data[option] = values
+    return data
+
+
+def _fit(path: str, args: argparse.Namespace, **baselines: float | None) -> Fit:
+    cols = _read_columns(
+        path, {"--time": args.time, "--input": args.input, "--output": args.output}
+    )
+    return identify(cols["--time"], cols["--input"], cols["--output"], args.model, **baselines)
+
+
+def _print_fit(fit: Fit, source: str) -> None:
+    skipped = f" ({fit.skipped} skipped: NaN or empty)" if fit.skipped else ""
+    print(f"data    {source}: {len(fit.t)} samples{skipped}")
+    print(f"model   {fit.model}, fit {fit.fit_percent:.2f} % (NRMSE, as MATLAB's compare)")
+    for line in fit.describe():
+        print(f"        {line}")
+    print(f"        baselines u0 = {fit.u0:.6g}, y0 = {fit.y0:.6g}")
+
+
+def _identify(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from .report import write_fit
+
+    out = _out(parser, args.out)
+    fit = _fit(args.file, args, u0=args.u0, y0=args.y0)
+    files = write_fit(fit, out)
+    _print_fit(fit, args.file)
+    print(f"plant   {fit.plant}")
+    print(f"report  {', '.join(str(p) for p in files.values())}")
+    return 0
+
+
+def _plant(
+    parser: argparse.ArgumentParser, args: argparse.Namespace, fit: Fit | None = None
+) -> Plant:
+    if fit is not None:
+        plant = fit.plant
+    elif args.example:
         plant = _EXAMPLES[args.example]()
     else:
         if args.den is None:
@@ -215,7 +325,8 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     _n(parser, args.n)
     if args.overshoot is not None and not args.overshoot >= 0:
         parser.error(f"--overshoot: must be >= 0 (%), got {args.overshoot}")
-    plant = _plant(parser, args)
+    fit = _fit(args.step_data, args) if args.step_data else None
+    plant = _plant(parser, args, fit)
     _sigma(args, plant)
     _check_w1(args.w1, plant)
     out = _out(parser, args.out)
@@ -239,7 +350,9 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     )
     for bar in bars:
         bar.close()
-    files = write_report(cat, out)
+    files = write_report(cat, out, fit=fit)
+    if fit is not None:
+        _print_fit(fit, args.step_data)
     print(f"plant   {plant}")
     rule = cat.rule.split(":")[0]
     print(f"spec    sigma = {cat.sigma:.5g} ({rule})")
@@ -362,7 +475,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     sub = parser._subparsers._group_actions[0].choices[args.command]  # type: ignore[union-attr]
     try:
-        run = {"design": _design, "region": _region, "batch": _batch, "explore": _explore}
+        run = {
+            "design": _design,
+            "identify": _identify,
+            "region": _region,
+            "batch": _batch,
+            "explore": _explore,
+        }
         return run[args.command](sub, args)
     except HinfpiError as exc:
         sub.error(str(exc))

@@ -1,5 +1,6 @@
 """The design report: figures (PNG and SVG), the catalogue as JSON and CSV,
-and one self-contained HTML page."""
+and one self-contained HTML page; for a plant identified from step-test data,
+the fit's figure and JSON, which the page opens with."""
 
 from __future__ import annotations
 
@@ -10,16 +11,18 @@ from pathlib import Path
 from typing import Any
 
 from .catalogue import Catalogue
+from .identify import Fit
 from .plots import (
     plot_bode,
     plot_criterion,
     plot_disturbance,
+    plot_fit,
     plot_reference,
     plot_region,
     plot_tradeoff,
 )
 
-__all__ = ["write_report", "FIGURES"]
+__all__ = ["write_report", "write_fit", "FIGURES"]
 
 #: File stem, function and caption of each figure, in report order.
 FIGURES = (
@@ -70,10 +73,58 @@ def _cell(value: Any, fmt: str) -> str:
     return html.escape(fmt.format(value))
 
 
-def _svg_inline(path: Path) -> str:
-    """The SVG's markup without its XML prologue, to embed in the page."""
+def _svg_inline(path: Path, name: str) -> str:
+    """The SVG's markup without its XML prologue, to embed in the page, with
+    its ids prefixed by `name`: inline SVGs share one document."""
     text = path.read_text(encoding="utf-8")
-    return text[text.index("<svg") :]
+    svg = re.sub(r'id="([^"]+)"', rf'id="{name}-\1"', text[text.index("<svg") :])
+    svg = re.sub(r"url\(#([^)]+)\)", rf"url(#{name}-\1)", svg)
+    return re.sub(r'xlink:href="#([^"]+)"', rf'xlink:href="#{name}-\1"', svg)
+
+
+def _save(fig: Any, out: Path, name: str, written: dict[str, Path]) -> None:
+    """`fig` as PNG and SVG, recorded in `written`, then closed."""
+    import matplotlib.pyplot as plt
+
+    for ext in ("png", "svg"):
+        path = out / f"{name}.{ext}"
+        fig.savefig(path, dpi=130)
+        written[f"{name}.{ext}"] = path
+    plt.close(fig)
+
+
+def write_fit(fit: Fit, out: str | Path) -> dict[str, Path]:
+    """Write ``fit.png``, ``fit.svg`` (:func:`hinfpi.plot_fit`) and ``fit.json``
+    into ``out`` (created if needed). Returns the paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path] = {}
+    _save(plot_fit(fit), out, "fit", written)
+    (out / "fit.json").write_text(fit.to_json(), encoding="utf-8")
+    written["fit.json"] = out / "fit.json"
+    return written
+
+
+def _fit_html(fit: Fit, svg: str) -> str:
+    """The section the report opens with when the plant was identified."""
+    rows = "".join(
+        f"<tr><td>{html.escape(name)}</td><td>{value:.6g}</td>"
+        f"<td>± {fit.stderr[name]:.3g}</td></tr>"
+        for name, value in fit.params.items()
+    )
+    skipped = f", {fit.skipped} skipped (NaN or empty)" if fit.skipped else ""
+    return f"""<h2>Identified model</h2>
+<p>The plant below is a <b>{html.escape(fit.model)}</b> model fitted by least squares to
+{len(fit.t)} samples of step-test data{skipped}: <b>fit {fit.fit_percent:.2f} %</b> (NRMSE,
+100 (1 − ‖y − ŷ‖ / ‖y − mean y‖), as MATLAB's compare). Baselines u0 = {fit.u0:.6g},
+y0 = {fit.y0:.6g}. Errors are standard errors from the Jacobian (white noise assumed).</p>
+<table><thead><tr><th>parameter</th><th>value</th><th>standard error</th></tr></thead>
+<tbody>{rows}</tbody></table>
+<figure id="fit">{svg}<figcaption>The data, the model's response to the same input, and
+the residual. The design below is for this model, not for the process itself.</figcaption>
+</figure>
+<p>Data: <a href="fit.json">fit.json</a>.</p>
+"""
 
 
 def _optimum_note(cat: Catalogue) -> str:
@@ -108,7 +159,7 @@ def _meets_note(cat: Catalogue) -> str:
     return text + ".</p>"
 
 
-def _html(cat: Catalogue, svgs: dict[str, str]) -> str:
+def _html(cat: Catalogue, svgs: dict[str, str], fit: Fit | None) -> str:
     best = cat.best
     rows = []
     for c, rec in zip(cat.everything, cat.to_records(), strict=True):
@@ -161,6 +212,7 @@ figcaption {{ color: #555; font-size: 0.9em; }}
 .rec {{ background: #f3f8f3; border-left: 4px solid #3a3; padding: 0.6em 1em; }}
 </style></head><body>
 <h1>Robust PI design</h1>
+{"" if fit is None else _fit_html(fit, svgs["fit"])}
 <p><b>Plant</b>: G(s) = ({html.escape(" ".join(f"{c:.6g}" for c in plant.num))}) /
 ({html.escape(" ".join(f"{c:.6g}" for c in plant.den))}){delay}
 (coefficients highest power first; dead time treated exactly).</p>
@@ -179,29 +231,24 @@ Candidates placed: {html.escape(cat.placement)}.</p>
 """
 
 
-def write_report(cat: Catalogue, out: str | Path) -> dict[str, Path]:
+def write_report(cat: Catalogue, out: str | Path, fit: Fit | None = None) -> dict[str, Path]:
     """Write the figures, ``catalogue.json``, ``catalogue.csv`` and
-    ``report.html`` into ``out`` (created if needed). Returns the paths."""
-    import matplotlib.pyplot as plt
-
+    ``report.html`` into ``out`` (created if needed); with the `fit` the
+    plant was identified by, also :func:`write_fit`'s files, and the page
+    opens with the fit. Returns the paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
     svgs = {}
+    if fit is not None:
+        written.update(write_fit(fit, out))
+        svgs["fit"] = _svg_inline(out / "fit.svg", "fit")
     for name, draw, _ in FIGURES:
-        fig = draw(cat)
-        for ext in ("png", "svg"):
-            path = out / f"{name}.{ext}"
-            fig.savefig(path, dpi=130)
-            written[f"{name}.{ext}"] = path
-        plt.close(fig)
-        # Unique ids per figure: inline SVGs share one document.
-        svgs[name] = re.sub(r'id="([^"]+)"', rf'id="{name}-\1"', _svg_inline(out / f"{name}.svg"))
-        svgs[name] = re.sub(r"url\(#([^)]+)\)", rf"url(#{name}-\1)", svgs[name])
-        svgs[name] = re.sub(r'xlink:href="#([^"]+)"', rf'xlink:href="#{name}-\1"', svgs[name])
+        _save(draw(cat), out, name, written)
+        svgs[name] = _svg_inline(out / f"{name}.svg", name)
     for name, text in (("catalogue.json", cat.to_json()), ("catalogue.csv", cat.to_csv())):
         (out / name).write_text(text, encoding="utf-8")
         written[name] = out / name
-    (out / "report.html").write_text(_html(cat, svgs), encoding="utf-8")
+    (out / "report.html").write_text(_html(cat, svgs, fit), encoding="utf-8")
     written["report.html"] = out / "report.html"
     return written
