@@ -240,10 +240,10 @@ def test_model_reduction_beats_the_half_rule(model, tolerance, reduction_data):
 
     rms, peak = deviation(fit.plant)
     half_rms, half_peak = deviation(SKOGESTAD[model])
-    # RMS over the transient, relative to the final value 1: FOPDT 3.7 %,
-    # SOPDT 1.5 % (half rule 7.1 % and 3.1 %). Pointwise no FOPDT comes within
+    # RMS over the transient, relative to the final value 1: FOPDT 3.6 %,
+    # SOPDT 1.5 % (half rule 7.9 % and 3.4 %). Pointwise no FOPDT comes within
     # 5 % of this S-shaped response: the peak deviations are 11.5 % and 3.5 %
-    # (half rule 24 % and 8 %).
+    # (half rule 24 % and 8.3 %). The SOPDT merges its lags (T1 = T2 = 1.51).
     assert rms < tolerance
     assert rms < half_rms and peak < half_peak
 

@@ -31,6 +31,8 @@ MODELS: dict[str, tuple[str, ...]] = {
 SAMPLES_PER_PARAMETER = 3
 #: A fitted response smaller than this many residual RMS is noise, not a model.
 MIN_SIGNAL_TO_NOISE = 3.0
+#: SOPDT lags this close (relative) are one double lag, for the errors.
+MERGED = 1e-3
 #: Elements of the (samples x moves) superposition evaluated at once.
 _CHUNK = 1 << 20
 
@@ -50,7 +52,9 @@ class Fit:
     stderr : dict of str to float
         Their standard errors, from the Jacobian at the optimum
         (``s² (JᵀJ)⁻¹`` with ``s²`` the residual variance); they assume white
-        noise and a correct model structure.
+        noise and a correct model structure. When an SOPDT fit merges its
+        lags (``T1 = T2`` within 0.1 %: the edge of real lags, where an
+        underdamped model may fit better) both carry the common lag's error.
     plant : Plant
         The model as a transfer function with exact delay.
     u0, y0 : float
@@ -447,9 +451,15 @@ def identify(
 
     p = {name: float(v) for name, v in zip(names, x, strict=False)}
     jac = best.jac
-    dof = max(len(y_fit) - len(x), 1)
-    cov = np.linalg.pinv(jac.T @ jac) * (2.0 * best.cost / dof)
-    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    merged = model == "sopdt" and abs(p["T1"] - p["T2"]) <= MERGED * max(p["T1"], p["T2"])
+    if merged:
+        # A double lag: the response depends on (T1 - T2)² only, so the two
+        # columns coincide and the data determine the common lag alone.
+        jac = np.column_stack([jac[:, :1], jac[:, 1] + jac[:, 2], jac[:, 3:]])
+    dof = max(len(y_fit) - jac.shape[1], 1)
+    se = np.sqrt(np.clip(np.diag(np.linalg.pinv(jac.T @ jac)), 0.0, None) * (2 * best.cost / dof))
+    if merged:
+        se = np.insert(se, 2, se[1])
     err = {name: float(v) for name, v in zip(names, se, strict=False)}
     if model == "sopdt" and p["T2"] > p["T1"]:
         # The model is symmetric in its lags; report the slower one first.
