@@ -279,6 +279,22 @@ def _edge(model: str, name: str, upper: bool, bound: float) -> str:
     )
 
 
+def _standard_errors(model: str, p: dict[str, float], jac: NDArray, sse: float) -> dict[str, float]:
+    """``sqrt(diag(s² (JᵀJ)⁻¹))`` for the parameters `p` (the Jacobian's
+    first columns; a fitted baseline follows them), ``s² = sse / dof``."""
+    names = list(p)
+    merged = model == "sopdt" and abs(p["T1"] - p["T2"]) <= MERGED * max(p["T1"], p["T2"])
+    if merged:
+        # A double lag: the response depends on (T1 - T2)² only, so the two
+        # columns coincide and the data determine the common lag alone.
+        jac = np.column_stack([jac[:, :1], jac[:, 1] + jac[:, 2], jac[:, 3:]])
+    dof = max(jac.shape[0] - jac.shape[1], 1)
+    se = np.sqrt(np.clip(np.diag(np.linalg.pinv(jac.T @ jac)), 0.0, None) * (sse / dof))
+    if merged:
+        se = np.insert(se, 2, se[1])
+    return {name: float(v) for name, v in zip(names, se[: len(names)], strict=True)}
+
+
 def identify(
     t: ArrayLike,
     u: ArrayLike,
@@ -417,17 +433,21 @@ def identify(
     starts = [x for _, x in grid[:3]]
     if classical is not None:
         starts.append(linear_start(np.clip(classical[0], s_lo, s_hi), classical[1])[1])
-    best = None
-    for x0 in starts:
-        # Strictly inside the bounds, as the trust-region method requires.
-        inset = 1e-9 * np.where(np.isfinite(hi - lo), hi - lo, 0.0)
-        x0 = np.clip(x0, lo + inset, hi - inset)
-        res = least_squares(
-            lambda x: predict(x) - y_fit, x0, bounds=(lo, hi), jac="3-point", x_scale="jac"
-        )
-        if best is None or res.cost < best.cost:
-            best = res
-    assert best is not None
+    # Strictly inside the bounds, as the trust-region method requires.
+    inset = 1e-9 * np.where(np.isfinite(hi - lo), hi - lo, 0.0)
+    best = min(
+        (
+            least_squares(
+                lambda x: predict(x) - y_fit,
+                np.clip(x0, lo + inset, hi - inset),
+                bounds=(lo, hi),
+                jac="3-point",
+                x_scale="jac",
+            )
+            for x0 in starts
+        ),
+        key=lambda res: res.cost,
+    )
     x = best.x
     y_model = predict(x)
     residual = y_fit - y_model
@@ -450,17 +470,7 @@ def identify(
             raise IdentificationError(_edge(model, name, upper, float(bound)))
 
     p = {name: float(v) for name, v in zip(names, x, strict=False)}
-    jac = best.jac
-    merged = model == "sopdt" and abs(p["T1"] - p["T2"]) <= MERGED * max(p["T1"], p["T2"])
-    if merged:
-        # A double lag: the response depends on (T1 - T2)² only, so the two
-        # columns coincide and the data determine the common lag alone.
-        jac = np.column_stack([jac[:, :1], jac[:, 1] + jac[:, 2], jac[:, 3:]])
-    dof = max(len(y_fit) - jac.shape[1], 1)
-    se = np.sqrt(np.clip(np.diag(np.linalg.pinv(jac.T @ jac)), 0.0, None) * (2 * best.cost / dof))
-    if merged:
-        se = np.insert(se, 2, se[1])
-    err = {name: float(v) for name, v in zip(names, se, strict=False)}
+    err = _standard_errors(model, p, best.jac, 2.0 * best.cost)
     if model == "sopdt" and p["T2"] > p["T1"]:
         # The model is symmetric in its lags; report the slower one first.
         p["T1"], p["T2"] = p["T2"], p["T1"]
