@@ -1,6 +1,8 @@
 import numpy as np
 import pytest
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 import hinfpi
@@ -187,3 +189,40 @@ def test_pure_integrator_gets_a_usable_window():
     assert kp1 - kp0 >= 1.0 and ki1 - ki0 >= 1.0
     assert shapely.contains(reg.geometry, shapely.Point(1.0, 1.0))
     assert reg.bounds[0] == pytest.approx(0.0, abs=1e-9) and reg.bounds[2] == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize(
+    "plant, sigma, point",
+    [
+        (hinfpi.Plant([1.0], [10.0, -1.0], 1.0), 0.4785582257224289, None),
+        (hinfpi.Plant([1.0], [1.0, 0.0], 1.0), 0.55347, None),
+        (hinfpi.Plant([2.0], [5.0, 1.0], 1.0), 0.66173, None),
+        # s^2 + 6 s + 20: roots -3 +- 3.3j, left of -2.51.
+        (hinfpi.Plant([1.0], [1.0, 1.0]), 2.5100085367530114, (5.0, 20.0)),
+    ],
+    ids=["unstable-lag", "integrator", "lag", "delay-free"],
+)
+def test_region_near_the_reach_is_not_lost(plant, sigma, point):
+    # Found empty: the complex-root boundary starts at omega = 1e-7, where its
+    # samples differ by rounding only, and its end was pushed in a noisy
+    # direction that missed the real-root line, leaving the cell open.
+    if point is None:
+        best = hinfpi.max_decay(plant)
+        point = (best.kp, best.ki)
+    assert hinfpi.abscissa(plant, *point) < -sigma
+    reg = hinfpi.region(plant, sigma)
+    assert not reg.empty and reg.contains([point[0]], [point[1]])[0]
+    cells = shapely.union_all([shapely.Polygon(p) for p in reg.polygons])
+    assert cells.buffer(1e-9 * (reg.bounds[1] - reg.bounds[0])).contains(shapely.Point(*point))
+
+
+@settings(max_examples=25, deadline=None)
+@given(frac=st.floats(0.3, 0.97))
+def test_region_holds_the_fastest_controller_up_to_the_reach(frac):
+    plant = hinfpi.Plant([1.0], [10.0, -1.0], 1.0)
+    best = hinfpi.max_decay(plant)
+    reg = hinfpi.region(plant, frac * best.sigma)
+    assert not reg.empty
+    assert reg.contains([best.kp], [best.ki])[0]
+    cells = shapely.union_all([shapely.Polygon(p) for p in reg.polygons])
+    assert cells.buffer(1e-9).contains(shapely.Point(best.kp, best.ki))

@@ -33,6 +33,8 @@ _MAX_POINTS = 400_000
 # Curve ends are pushed this fraction of the spans past where they stop, so
 # that they cross the line they end on and close their cells.
 _OVERSHOOT = 1e-6
+# The chord giving that direction reaches this fraction of the spans.
+_CHORD = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,16 +241,21 @@ def _linework(
         run = run[finite[run]]
         if len(run) >= 2:
             pts = xy[run]
-            # Overshoot both ends so that curves that end on another line cross it.
+            # Overshoot both ends so that curves that end on another line cross
+            # it, along the chord to the first point clearly away from the end:
+            # near omega = 0 the samples differ only by rounding, and their own
+            # direction is noise (an open cell, an empty region).
             span = np.array([w, h])
-            for end, nxt in ((0, 1), (-1, -2)):
-                d = (pts[end] - pts[nxt]) / span
-                n = np.hypot(*d)
-                if n > 0:
+            for end in (0, -1):
+                rel = (pts[end] - (pts if end == 0 else pts[::-1])) / span
+                far = np.flatnonzero(np.hypot(rel[:, 0], rel[:, 1]) > _CHORD)
+                if len(far):
+                    d = rel[far[0]]
+                    step = d / np.hypot(*d) * span * _OVERSHOOT
                     pts = (
-                        np.vstack([pts[0] + d / n * span * _OVERSHOOT, pts])
+                        np.vstack([pts[0] + step, pts])
                         if end == 0
-                        else np.vstack([pts, pts[-1] + d / n * span * _OVERSHOOT])
+                        else np.vstack([pts, pts[-1] + step])
                     )
             lines.extend(_pieces_near(pts, window))
     for seg in (rrb, irb):
