@@ -221,3 +221,31 @@ def test_pareto_candidates_lie_on_the_front_of_the_measured_set(cstr_catalogue):
         np.ones(4, dtype=bool),
     )
     np.testing.assert_array_equal(pts[:, 0], [0.0, 2.0, 1.0])
+
+
+def test_a_p_controller_with_an_offset_does_not_meet_a_settling_time():
+    # Found by a hostile test: P control of the CSTR settles (about its own
+    # final value kp G(0)/(1 + kp G(0)) = 0.3924/1.3924 = 0.2818) in 35 s,
+    # and was recommended as meeting Ts = 90.
+    plant = hinfpi.examples.cstr()
+    cat = hinfpi.catalogue(
+        plant, settling_time=90, placement=[hinfpi.PI(0.3, 0.0), (0.25, 0.25 / 12)], optimum=False
+    )
+    (p,) = [c for c in cat.candidates if c.ki == 0]  # candidates are in order of kp
+    assert p.reference.y[-1] == pytest.approx(0.3924 / 1.3924, abs=1e-3)
+    assert p.reference.settling_time < 90 and p.meets_settling_time is False
+    # On an integrating plant the same P loop has no offset, and may meet it.
+    integ = hinfpi.Plant([1.0], [10.0, 1.0, 0.0], 2.0)
+    cat = hinfpi.catalogue(integ, settling_time=200, placement=[(0.05, 0.0)], optimum=False)
+    (c,) = cat.candidates
+    assert abs(c.reference.y[-1] - 1) < 1e-3 and c.meets_settling_time is True
+
+
+def test_best_under_sigma_alone_is_in_the_region():
+    plant = hinfpi.examples.cstr()
+    points = [hinfpi.PI(0.3, 0.0), (0.25, 0.25 / 12)]  # the P point has a root at s = 0
+    cat = hinfpi.catalogue(plant, sigma=0.03, placement=points, optimum=False)
+    assert hinfpi.abscissa(plant, 0.25, 0.25 / 12) < -0.03
+    (p,) = [c for c in cat.candidates if c.ki == 0]
+    assert all(p.J < c.J for c in cat.candidates if c is not p)  # least J, but outside
+    assert (cat.best.kp, cat.best.ki) == (0.25, 0.25 / 12)

@@ -21,7 +21,7 @@ from .errors import ArgumentError, ArgumentTypeError, SpecificationError
 from .margins import Margins, margins
 from .plant import Plant
 from .region import Region, _check_plant, region
-from .responses import StepResponse, default_horizon, step_response
+from .responses import StepResponse, default_horizon, final_value, step_response
 from .roots import abscissa, max_decay
 from .tradeoff import Tradeoff, spread, tradeoff
 
@@ -51,6 +51,9 @@ PLACEMENTS = ("boundary", "interior", "pareto")
 #: Most candidates a catalogue computes (each costs a J, margins and two
 #: simulated responses).
 MAX_CANDIDATES = 100
+#: A candidate decaying at sigma * _EDGE or faster is in the sigma region
+#: (boundary candidates sit on its edge, to rounding).
+_EDGE = 1.0 - 1e-6
 
 
 def settling_sigma(settling_time: float, band: float = 0.02) -> float:
@@ -288,10 +291,16 @@ class Catalogue:
     def best(self) -> Candidate:
         """The candidate of least J among C1…Cn that meet the specification as
         measured (:attr:`meeting`); if none does, the least J of all, as in
-        the seed (then :attr:`best_meets` is False). Ties (J within a relative
+        the seed (then :attr:`best_meets` is False). Without a measured
+        bound, the least J among those in the sigma region (explicit points
+        may lie outside it), or of all if none is. Ties (J within a relative
         1e-9) go to the larger ki, the better load rejection, then to the
         smaller kp."""
-        pool = list(self.meeting) or list(self.candidates)
+        if self.measured:
+            pool = list(self.meeting) or list(self.candidates)
+        else:  # the sigma region is the specification: explicit points may lie outside
+            inside = [c for c in self.candidates if c.decay > 0 and c.decay >= self.sigma * _EDGE]
+            pool = inside or list(self.candidates)
         finite = [c for c in pool if math.isfinite(c.J)] or pool
         j_min = min(c.J for c in finite)
         tied = [c for c in finite if c.J <= j_min * (1 + 1e-9)]
@@ -412,9 +421,17 @@ def _evaluate(
         margins=margins(plant, kp, ki),
         reference=reference,
         load=step_response(plant, kp, ki, t, input="load"),
-        meets_settling_time=None if target is None else bool(reference.settling_time <= target),
+        meets_settling_time=None if target is None else _settles(plant, kp, ki, reference, target),
         meets_overshoot=None if overshoot is None else bool(reference.overshoot <= overshoot),
     )
+
+
+def _settles(plant: Plant, kp: float, ki: float, reference: StepResponse, target: float) -> bool:
+    """The reference step settles within `target` *on the setpoint*: the
+    measured settling time is taken about the final value, and a P
+    controller on a plant without an integrator settles to an offset."""
+    offset = abs(final_value(plant, kp, ki, "reference") - 1.0)
+    return bool(offset <= reference.band and reference.settling_time <= target)
 
 
 def catalogue(
