@@ -413,3 +413,51 @@ def test_cli_unreadable_file_exits_2(tmp_path, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot read" in err[0], err
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e-6, 1e6])
+@pytest.mark.parametrize("model", ["fopdt", "sopdt"])
+def test_the_time_unit_does_not_matter(model, scale):
+    # Found by a hostile test: in units where the lags are 1e-6, scipy's
+    # finite-difference steps (relative to max(1, |x|)) were coarser than
+    # the parameters, and SOPDT came back 40 % off with no error.
+    plant, _, true, args = CASES[model]
+    args = {**args, "n": 400} if model == "sopdt" else args
+    t, u, _, clean, dt = bump(plant, **args, noise=0.0)
+    ref = hinfpi.identify(t, u, clean, model)
+    fit = hinfpi.identify(scale * t, u, clean, model)
+    for name, value in ref.params.items():
+        got = fit.params[name] / (1.0 if name == "k" else scale)
+        assert got == pytest.approx(true[name], rel=1e-6), name
+        assert got == pytest.approx(value, rel=1e-6), name
+    assert fit.fit_percent == pytest.approx(ref.fit_percent, abs=1e-6)
+
+
+def test_tiny_signals_are_fitted_like_any_other():
+    plant, model, true, args = CASES["fopdt"]
+    t, u, _, clean, _ = bump(plant, **args, noise=0.0)
+    fit = hinfpi.identify(t, u, 1e-175 * clean, model)  # squares underflow at 1e-170
+    assert fit.params["k"] / 1e-175 == pytest.approx(true["k"], rel=1e-6)
+    assert fit.params["T"] == pytest.approx(true["T"], rel=1e-6)
+    assert math.isfinite(fit.fit_percent) and fit.fit_percent > 99.9
+
+
+def test_a_model_that_explains_little_is_refused():
+    # A settling response fitted as an integrator: L ran to its (legitimate)
+    # lower bound 0 and the 31 % fit was returned without complaint.
+    plant, _, _, args = CASES["fopdt"]
+    t, u, y, _, _ = bump(plant, **args)
+    with pytest.raises(IdentificationError, match="fopdt"):
+        hinfpi.identify(t, u, y, "ipdt")
+
+
+def test_an_unknown_input_at_the_move_is_refused():
+    plant, model, _, args = CASES["fopdt"]
+    t, u, y, _, _ = bump(plant, **args)
+    k = int(np.flatnonzero(np.diff(u))[0]) + 1  # the first sample at the new level
+    u[k] = np.nan
+    with pytest.raises(ArgumentError, match="u: not finite"):
+        hinfpi.identify(t, u, y, model)
+    u[k] = u[k + 1]
+    u[k + 5] = np.nan  # away from a move: skipped and counted
+    assert hinfpi.identify(t, u, y, model).skipped == 1

@@ -31,6 +31,8 @@ MODELS: dict[str, tuple[str, ...]] = {
 SAMPLES_PER_PARAMETER = 3
 #: A fitted response smaller than this many residual RMS is noise, not a model.
 MIN_SIGNAL_TO_NOISE = 3.0
+#: A model that explains less than this NRMSE fit (%) is the wrong model.
+MIN_FIT = 50.0
 #: SOPDT lags this close (relative) are one double lag, for the errors.
 MERGED = 1e-3
 #: Elements of the (samples x moves) superposition evaluated at once.
@@ -187,6 +189,15 @@ def _samples(
         )
     tt, uu, yy = arrays
     known = np.isfinite(tt) & np.isfinite(uu)
+    # An unknown input where the input moves leaves the move's time unknown.
+    ok = np.flatnonzero(known)
+    for i in np.flatnonzero(np.isfinite(tt) & ~np.isfinite(uu)):
+        k = np.searchsorted(ok, i)
+        if 0 < k < len(ok) and uu[ok[k - 1]] != uu[ok[k]]:
+            raise ArgumentError(
+                f"u: not finite at t = {tt[i]:g}, where the input moves from {uu[ok[k - 1]]:g} "
+                f"to {uu[ok[k]]:g}: the time of the move is unknown"
+            )
     tt, uu, yy = tt[known], uu[known], yy[known]
     if len(tt) >= 2 and not np.all(np.diff(tt) > 0):
         k = int(np.flatnonzero(np.diff(tt) <= 0)[0])
@@ -433,14 +444,26 @@ def identify(
     starts = [x for _, x in grid[:3]]
     if classical is not None:
         starts.append(linear_start(np.clip(classical[0], s_lo, s_hi), classical[1])[1])
+    # Solve in units of the record: x = offset + z * xs, residuals in units
+    # of y's spread. scipy's finite-difference steps are relative to
+    # max(1, |z|), far too coarse for time constants of 1e-6 in seconds, and
+    # squared residuals of signals of 1e-170 underflow.
+    y_unit = float(np.ptp(y_fit)) or 1.0  # no squares: they underflow first
+    k_unit = y_unit / float(np.max(np.abs(steps))) / (span if model == "ipdt" else 1.0)
+    shape_units = [1.0 / span if n == "wn" else 1.0 if n == "zeta" else span for n in names[1:-1]]
+    xs = np.array([k_unit, *shape_units, span] + ([y_unit] if free_y0 else []))
+    offset = np.zeros_like(xs)
+    if free_y0:
+        offset[-1] = base
+    z_lo, z_hi = (lo - offset) / xs, (hi - offset) / xs
     # Strictly inside the bounds, as the trust-region method requires.
-    inset = 1e-9 * np.where(np.isfinite(hi - lo), hi - lo, 0.0)
+    inset = 1e-9 * np.where(np.isfinite(z_hi - z_lo), z_hi - z_lo, 0.0)
     best = min(
         (
             least_squares(
-                lambda x: predict(x) - y_fit,
-                np.clip(x0, lo + inset, hi - inset),
-                bounds=(lo, hi),
+                lambda z: (predict(offset + z * xs) - y_fit) / y_unit,
+                np.clip((x0 - offset) / xs, z_lo + inset, z_hi - inset),
+                bounds=(z_lo, z_hi),
                 jac="3-point",
                 x_scale="jac",
             )
@@ -448,10 +471,10 @@ def identify(
         ),
         key=lambda res: res.cost,
     )
-    x = best.x
+    x = offset + best.x * xs
     y_model = predict(x)
     residual = y_fit - y_model
-    rms = float(np.sqrt(np.mean(residual**2)))
+    rms = y_unit * float(np.sqrt(np.mean((residual / y_unit) ** 2)))
     level = float(x[-1]) if free_y0 else base
     amplitude = float(np.max(np.abs(y_model - level)))
     if not amplitude > MIN_SIGNAL_TO_NOISE * rms:
@@ -470,13 +493,20 @@ def identify(
             raise IdentificationError(_edge(model, name, upper, float(bound)))
 
     p = {name: float(v) for name, v in zip(names, x, strict=False)}
-    err = _standard_errors(model, p, best.jac, 2.0 * best.cost)
+    err = _standard_errors(model, p, best.jac * (y_unit / xs), 2.0 * best.cost * y_unit**2)
     if model == "sopdt" and p["T2"] > p["T1"]:
         # The model is symmetric in its lags; report the slower one first.
         p["T1"], p["T2"] = p["T2"], p["T1"]
         err["T1"], err["T2"] = err["T2"], err["T1"]
-    spread = float(np.linalg.norm(y_fit - np.mean(y_fit)))
-    fit_percent = 100.0 * (1.0 - float(np.linalg.norm(residual)) / spread) if spread else math.nan
+    spread = float(np.linalg.norm((y_fit - np.mean(y_fit)) / y_unit))
+    fit_percent = (
+        100.0 * (1.0 - float(np.linalg.norm(residual / y_unit)) / spread) if spread else math.nan
+    )
+    if not fit_percent >= MIN_FIT:
+        raise IdentificationError(
+            f"fit: model {model!r} explains the data poorly (fit {fit_percent:.1f} %, below "
+            f"{MIN_FIT:g} %); try another model ({', '.join(m for m in MODELS if m != model)})"
+        )
     u_fit = uu[fitted]
     for a in (t_fit, u_fit, y_fit, y_model, residual):
         a.setflags(write=False)
