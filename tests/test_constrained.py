@@ -135,3 +135,18 @@ def test_no_overshoot_means_none_even_after_the_horizon():
     t, yr, _ = rk4_delay(plant, opt.kp, opt.ki, 60.0, per_delay=50)
     assert yr.max() <= 1.0 + 1e-9
     assert last_exit(t, yr, 1.0, 0.02) <= 6.0 * (1 + 2e-4)
+
+
+@pytest.mark.parametrize(
+    "plant, ts",
+    [(hinfpi.Plant.sopdt(1.5, 4.0, 1.5, 2.2), 25.0), (hinfpi.examples.cstr(), 90.0)],
+    ids=["sopdt", "cstr"],
+)
+def test_the_catalogues_own_simulation_of_opt_meets_the_spec(plant, ts):
+    # Found by a hostile test: opt settled in 25.0000005 by the catalogue's
+    # time grid, 25 by the optimizer's, and was marked as missing Ts = 25.
+    cat = hinfpi.catalogue(plant, settling_time=ts, n=2)
+    opt = cat.optimum
+    assert opt.meets_settling_time is True and opt.reference.settling_time <= ts
+    fine = hinfpi.step_response(plant, opt.kp, opt.ki, np.linspace(0, 3 * ts, 30001))
+    assert fine.settling_time <= ts

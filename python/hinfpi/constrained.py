@@ -35,6 +35,8 @@ ZOOM_GRID = 21
 MAX_MOVES = 40
 #: The simulations' horizon, in settling times asked for (see Spec.horizon).
 HORIZON_FACTOR = 10.0
+#: The answer meets the bounds with this relative margin (see Spec.meets).
+MARGIN = 1e-6
 #: Grid points, least J first, whose own simulation is tried in turn.
 VERIFY_TRIES = 25
 
@@ -61,11 +63,14 @@ class Spec:
         return HORIZON_FACTOR * self.settling_time
 
     def meets(self, settling: NDArray, overshoot: NDArray) -> NDArray[np.bool_]:
+        """Within the bounds less a relative MARGIN: the answer sits on an
+        edge of the feasible set, and another simulation of it (another time
+        grid: the catalogue's, the user's) must measure it within them too."""
         ok = np.ones(np.shape(settling), dtype=bool)
         if self.settling_time is not None:
-            ok &= settling <= self.settling_time
+            ok &= settling <= self.settling_time * (1.0 - MARGIN)
         if self.overshoot is not None:
-            ok &= overshoot <= self.overshoot
+            ok &= overshoot <= self.overshoot * (1.0 - MARGIN)
         return ok
 
 
