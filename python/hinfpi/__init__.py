@@ -13,12 +13,13 @@ from ._native import __version__ as __version__  # written once, in Cargo.toml
 from .batch import design_many
 from .catalogue import Candidate, Catalogue, catalogue, settling_sigma
 from .controller import PI
-from .criterion import frequency_grid, sensitivity_peak
+from .criterion import FamilyPeak, frequency_grid, sensitivity_peak
 from .delays import DelayModel, Kautz, Laguerre, Pade, PadeCascade
 from .explorer import Explorer, explore
+from .family import Family
 from .formatting import format_plant
 from .identify import Fit, identify
-from .margins import Margins, margins
+from .margins import Margins, WorstMargins, margins
 from .optimize import MaxKi, Optimum, iso_j, max_ki, optimize
 from .plant import Plant
 from .plots import (
@@ -34,12 +35,20 @@ from .plots import (
 from .region import Curve, Region, contains, region
 from .responses import StepResponse, step_response
 from .roots import MaxDecay, abscissa, max_decay
-from .sweep import Sweep, SweepBest, sweep
+from .sweep import FamilySweep, Sweep, SweepBest, sweep
 from .timesweep import TimeSweep, time_sweep
 from .tradeoff import Tradeoff
+from .verify import DelayInterval, Verification, verify
 
 __all__ = [
     "Plant",
+    "Family",
+    "FamilyPeak",
+    "FamilySweep",
+    "WorstMargins",
+    "verify",
+    "Verification",
+    "DelayInterval",
     "DelayModel",
     "Pade",
     "PadeCascade",

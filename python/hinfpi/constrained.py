@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from .criterion import sensitivity_peak
 from .errors import SpecificationError
+from .family import Family, members
 from .plant import Plant
 from .region import contains
 from .responses import StepResponse, default_horizon, step_response
@@ -81,18 +82,23 @@ class _Grid:
     feasible: NDArray[np.bool_]
 
 
-def _evaluate(plant: Plant, spec: Spec, kp: NDArray, ki: NDArray) -> _Grid:
+def _evaluate(plant: Plant | Family, spec: Spec, kp: NDArray, ki: NDArray) -> _Grid:
+    """The grid's J, mask and measures; for a family the worst member's J,
+    the joint mask, the slowest settling time and the largest overshoot."""
     j, admissible, _ = grid_j(plant, kp, ki, spec.sigma, spec.zeta, spec.w1)
     settling = np.full(j.shape, np.inf)
     overshoot = np.full(j.shape, np.inf)
     gp, gi = np.meshgrid(kp, ki)
     if admissible.any():
-        # Only loops of the region are simulated.
-        m = measure_pairs(
-            plant, gp[admissible], gi[admissible], band=spec.band, max_horizon=spec.horizon
-        )
-        settling[admissible] = m["settling_time"]
-        overshoot[admissible] = m["overshoot"]
+        # Only loops of the (joint) region are simulated.
+        m = [
+            measure_pairs(
+                p, gp[admissible], gi[admissible], band=spec.band, max_horizon=spec.horizon
+            )
+            for p in members(plant)
+        ]
+        settling[admissible] = np.maximum.reduce([x["settling_time"] for x in m])
+        overshoot[admissible] = np.maximum.reduce([x["overshoot"] for x in m])
     feasible = admissible & np.isfinite(j) & spec.meets(settling, overshoot)
     return _Grid(kp, ki, j, settling, overshoot, feasible)
 
@@ -114,7 +120,7 @@ def _pick(g: _Grid, value: NDArray, mask: NDArray) -> tuple[float, float, float]
 
 
 def _zoom(
-    plant: Plant,
+    plant: Plant | Family,
     spec: Spec,
     start: tuple[float, float],
     cell: tuple[float, float],
@@ -159,18 +165,22 @@ def _own_response(plant: Plant, spec: Spec, kp: float, ki: float) -> StepRespons
     return step_response(plant, kp, ki, np.linspace(0.0, span, 2001), band=spec.band)
 
 
-def _verified(plant: Plant, spec: Spec, kp: float, ki: float) -> dict[str, float] | None:
+def _verified(plant: Plant | Family, spec: Spec, kp: float, ki: float) -> dict[str, float] | None:
     """The point's own simulation (:func:`hinfpi.step_response`) and region
-    test; None if it misses."""
+    test, of every member; None if one misses. The worst settling time and
+    overshoot over the members."""
     if not contains(plant, kp, ki, sigma=spec.sigma, zeta=spec.zeta):
         return None
-    r = _own_response(plant, spec, kp, ki)
-    if not spec.meets(np.array(r.settling_time), np.array(r.overshoot)):
-        return None
-    return {"settling_time": r.settling_time, "overshoot": r.overshoot}
+    worst = {"settling_time": -math.inf, "overshoot": -math.inf}
+    for p in members(plant):
+        r = _own_response(p, spec, kp, ki)
+        if not spec.meets(np.array(r.settling_time), np.array(r.overshoot)):
+            return None
+        worst = {k: max(v, getattr(r, k)) for k, v in worst.items()}
+    return worst
 
 
-def _fastest(plant: Plant, spec: Spec, coarse: _Grid) -> tuple[float, float, float]:
+def _fastest(plant: Plant | Family, spec: Spec, coarse: _Grid) -> tuple[float, float, float]:
     """The least measured settling time over the region (nested grids), of
     controllers within the overshoot bound if one is given (else of all),
     that the controller's own simulation confirms (the infimum sits where a
@@ -195,7 +205,7 @@ def _fastest(plant: Plant, spec: Spec, coarse: _Grid) -> tuple[float, float, flo
             break
         kp, ki = float(last.kp[c]), float(last.ki[r])
         # The full own horizon: the map's may be cut at 10 Ts.
-        own = step_response(plant, kp, ki, band=spec.band).settling_time
+        own = max(step_response(p, kp, ki, band=spec.band).settling_time for p in members(plant))
         if abs(own - last.settling[r, c]) <= 1e-3 * own:
             return own, kp, ki
     return start[2], start[0], start[1]
@@ -222,7 +232,7 @@ def _cell(g: _Grid, at: tuple[float, float]) -> tuple[float, float]:
 
 
 def measured_optimum(
-    plant: Plant,
+    plant: Plant | Family,
     spec: Spec,
     bounds: tuple[float, float, float, float],
     grid: int,
@@ -230,6 +240,8 @@ def measured_optimum(
 ) -> tuple[float, float, float, float, dict[str, Any]]:
     """(kp, ki, J, w_peak, certificate): the least J over the region's
     controllers whose measured response meets `spec`, searched in `bounds`.
+    For a family: the least worst-case J over the controllers of the joint
+    region whose response meets `spec` for every member.
 
     Raises
     ------
@@ -268,7 +280,8 @@ def measured_optimum(
             check = _verified(plant, spec, kp, ki)
             if check is None:
                 continue
-            j, wp = sensitivity_peak(plant, kp, ki, w1=spec.w1)
+            peak = sensitivity_peak(plant, kp, ki, w1=spec.w1)
+            j, wp = peak[0], peak[1]
             certificate = {
                 "active": _active(spec, last, r, c),
                 "method": "coarse grid of the region, nested grids around the best feasible "

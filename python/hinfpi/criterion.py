@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -11,10 +13,11 @@ from . import _native
 from ._arrays import finite_array, gain_pair, integer, real_number
 from .controller import PI, gains
 from .errors import ArgumentError
+from .family import Family
 from .plant import Plant
 from .region import _check_plant
 
-__all__ = ["sensitivity_peak", "frequency_grid"]
+__all__ = ["sensitivity_peak", "frequency_grid", "FamilyPeak"]
 
 #: |L| below which the tail of the band is left out of the default grid:
 #: there |S| lies within 0.1 % of 1.
@@ -114,20 +117,38 @@ def frequency_grid(
     return np.ascontiguousarray(w[(w > 0) & (w <= w1)])
 
 
+class FamilyPeak(NamedTuple):
+    """The worst member's J of each controller.
+
+    Attributes
+    ----------
+    J, w_peak : ndarray
+        The largest J over the members, and its frequency.
+    member : ndarray of int
+        The index of the member that attains it (``family.names[member]``
+        names it); the first such member on ties (every unstable one is inf).
+    """
+
+    J: NDArray[np.float64]
+    w_peak: NDArray[np.float64]
+    member: NDArray[np.intp]
+
+
 def sensitivity_peak(
-    plant: Plant,
+    plant: Plant | Family,
     kp: ArrayLike | PI,
     ki: ArrayLike | None = None,
     *,
     w1: float = math.inf,
-    w: ArrayLike | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    w: ArrayLike | Sequence[ArrayLike] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | FamilyPeak:
     """``J = sup_{0<ω≤w1} |S(jω)|`` and the frequency of the peak, per controller.
 
     Parameters
     ----------
-    plant : Plant
-        With the exact delay, if it has one.
+    plant : Plant or Family
+        With the exact delay, if it has one. For a :class:`~hinfpi.Family`,
+        the worst member's J (a :class:`FamilyPeak`, which also names it).
     kp, ki : array_like
         Controllers; they broadcast. Or a :class:`~hinfpi.PI` as ``kp``
         and no ``ki``.
@@ -135,7 +156,8 @@ def sensitivity_peak(
         Upper edge of the band; ``inf`` gives Ms = ‖S‖∞.
     w : array_like, optional
         Frequency grid for locating the peak (increasing, ``<= w1``);
-        default :func:`frequency_grid`.
+        default :func:`frequency_grid`. For a family, one grid for every
+        member or a sequence of grids, one per member.
 
     Returns
     -------
@@ -144,6 +166,8 @@ def sensitivity_peak(
         unstable. ``w_peak`` is ``inf`` when the supremum is the limit at
         infinite frequency.
     """
+    if isinstance(plant, Family):
+        return _worst_peak(plant, *gains(kp, ki), w1=w1, w=w)
     plant = _check_plant(plant)
     w1 = _check_w1(w1, plant)
     p, i, shape = gain_pair(*gains(kp, ki))
@@ -154,3 +178,32 @@ def sensitivity_peak(
     )
     j, wp = _native.sensitivity_peak(plant.num, plant.den, plant.delay, p, i, grid, w1)
     return j.reshape(shape), wp.reshape(shape)
+
+
+def member_grids(family: Family, w: ArrayLike | Sequence[ArrayLike] | None) -> list[object]:
+    """``w`` as one entry per member: None (each its default grid), a shared
+    grid, or the per-member grids as given."""
+    if w is None:
+        return [None] * len(family)
+    if isinstance(w, (list, tuple)) and len(w) == len(family) and np.ndim(w[0]) == 1:
+        return list(w)
+    return [w] * len(family)
+
+
+def _worst_peak(
+    family: Family,
+    kp: ArrayLike,
+    ki: ArrayLike,
+    *,
+    w1: float,
+    w: ArrayLike | Sequence[ArrayLike] | None,
+) -> FamilyPeak:
+    peaks = [
+        sensitivity_peak(p, kp, ki, w1=w1, w=g)
+        for p, g in zip(family, member_grids(family, w), strict=True)
+    ]
+    j = np.stack([pk[0] for pk in peaks])
+    wp = np.stack([pk[1] for pk in peaks])
+    member = np.argmax(j, axis=0)
+    pick = np.expand_dims(member, 0)
+    return FamilyPeak(np.take_along_axis(j, pick, 0)[0], np.take_along_axis(wp, pick, 0)[0], member)

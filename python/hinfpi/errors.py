@@ -16,6 +16,7 @@ __all__ = [
     "IdentificationError",
     "InternalError",
     "UncertifiedWarning",
+    "SamplingWarning",
 ]
 
 
@@ -72,3 +73,9 @@ class UncertifiedWarning(HinfpiError, RuntimeWarning):
 class IdentificationError(ArgumentError):
     """Step-test data do not determine the model: the response never leaves
     the noise, or a parameter runs to the edge of its range."""
+
+
+class SamplingWarning(HinfpiError, UserWarning):
+    """A controller designed on a family's samples fails on a finer sample
+    of its ranges: it leaves the region there, or its J is worse by more
+    than the tolerance (see :func:`hinfpi.verify`)."""

@@ -13,10 +13,11 @@ from ._arrays import real_number
 from ._json import dumps, jsonable
 from .controller import PI, gains
 from .criterion import frequency_grid, sensitivity_peak
+from .family import Family
 from .plant import Plant
 from .region import _check_plant
 
-__all__ = ["Margins", "margins", "loop_response"]
+__all__ = ["Margins", "WorstMargins", "margins", "loop_response"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,21 @@ class Margins:
 
     def to_json(self) -> str:
         return dumps(self.to_dict())
+
+
+@dataclass(frozen=True)
+class WorstMargins(Margins):
+    """The margins of a family's worst member: the one of largest Ms (an
+    unstable member, Ms = inf, first).
+
+    Attributes
+    ----------
+    member : str
+        Its name; ``index`` its position in the family.
+    """
+
+    member: str = ""
+    index: int = 0
 
 
 def loop_response(plant: Plant, kp: float, ki: float, w: Any) -> np.ndarray:
@@ -131,13 +147,19 @@ def _phase(f: _Factors, delay: float, w: float) -> float:
     return start + turn(f.zeros) - turn(f.poles) - w * delay
 
 
-def margins(plant: Plant, kp: float | PI, ki: float | None = None) -> Margins:
+def margins(plant: Plant | Family, kp: float | PI, ki: float | None = None) -> Margins:
     """Gain, phase and delay margins, Ms and Mt of the PI loop.
 
     Crossovers are located on the default frequency grid (made 8 times
     denser) and refined by Brent's method on the exact ``L(jω)``. The
     controller is ``kp, ki`` or a :class:`~hinfpi.PI` given as ``kp``.
+    For a :class:`~hinfpi.Family`, the :class:`WorstMargins` of the member
+    of largest Ms, which it names.
     """
+    if isinstance(plant, Family):
+        each = [margins(p, kp, ki) for p in plant]
+        k = max(range(len(each)), key=lambda i: each[i].ms)
+        return WorstMargins(**asdict(each[k]), member=plant.names[k], index=k)
     plant = _check_plant(plant)
     kp, ki = gains(kp, ki)
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")

@@ -16,12 +16,14 @@ from ._json import dumps
 from .catalogue import specification
 from .constrained import Spec, measured_optimum
 from .criterion import _check_w1, _plant_frequencies, frequency_grid, sensitivity_peak
-from .errors import ArgumentError, UncertifiedWarning
+from .errors import ArgumentError, SamplingWarning, UncertifiedWarning
+from .family import Family, members
 from .plant import Plant
 from .region import _check_plant, _check_spec, contains, region
-from .responses import step_response
+from .responses import worst_reference
 from .roots import abscissa
 from .sweep import local_minima, sweep
+from .verify import member_check, verify
 
 __all__ = ["Optimum", "optimize", "MaxKi", "max_ki", "iso_j"]
 
@@ -55,6 +57,11 @@ class Optimum:
         How it was found: how the specification was read (``rule``), the
         coarse grid, every local search (start, end, J), the resolution
         reached, and for measured constraints the answer's own simulation.
+        For a family, also ``members``: the answer checked on every member
+        (its own J, abscissa, settling time and overshoot); for a family
+        sampled from ranges, ``verification`` (:func:`hinfpi.verify`).
+    member : str or None
+        For a family, the member whose J is the worst case.
     """
 
     kp: float
@@ -66,6 +73,7 @@ class Optimum:
     overshoot: float = math.nan
     active: tuple[str, ...] = ()
     certificate: dict[str, Any] = field(default_factory=dict)
+    member: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -75,7 +83,7 @@ class Optimum:
 
 
 def optimize(
-    plant: Plant,
+    plant: Plant | Family,
     *,
     settling_time: float | None = None,
     overshoot: float | None = None,
@@ -115,9 +123,15 @@ def optimize(
 
     The certificate records each stage and the tolerance reached.
 
+    For a :class:`~hinfpi.Family`: the least worst-case J over the joint
+    region, the measured constraints holding for every member; the answer
+    is checked on every member, and for a family sampled from ranges on a
+    4 times finer sample (:func:`hinfpi.verify`; a
+    :class:`~hinfpi.errors.SamplingWarning` when it fails there).
+
     Parameters
     ----------
-    plant : Plant
+    plant : Plant or Family
     settling_time : float, optional
         Measured 2 % settling time of the reference step, at most; longer
         than the delay (see :func:`hinfpi.catalogue.specification`).
@@ -141,7 +155,7 @@ def optimize(
     tol : float
         Nelder–Mead tolerance on the gains, relative to the region's span; > 0.
     """
-    plant = _check_plant(plant)
+    plants = [_check_plant(p) for p in members(plant)]
     grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
     starts = integer(starts, "starts", minimum=1)
     tol = real_number(tol, "tol")
@@ -149,8 +163,8 @@ def optimize(
         raise ArgumentError(f"tol: must be > 0, got {tol}")
     measured = settling_time is not None or overshoot is not None
     if settling_time is not None:
-        settling_time = specification(plant, settling_time, None)[1]
-        longest = MAX_SETTLING * (plant.delay + 1.0 / min(_plant_frequencies(plant)[1]))
+        settling_time = max(specification(p, settling_time, None)[1] for p in plants)
+        longest = MAX_SETTLING * min(p.delay + 1.0 / min(_plant_frequencies(p)[1]) for p in plants)
         if settling_time > longest:
             raise ArgumentError(
                 f"settling_time: at most {longest:.4g} for this plant ({MAX_SETTLING:g} times "
@@ -165,7 +179,7 @@ def optimize(
                 "the zero controller, which never settles)"
             )
     if measured:
-        sig = 0.0 if sigma is None else specification(plant, None, sigma)[0]
+        sig = 0.0 if sigma is None else min(specification(p, None, sigma)[0] for p in plants)
         rule = "measured: " + ", ".join(
             f"{name} <= {value:g}"
             for name, value in (("settling_time", settling_time), ("overshoot %", overshoot))
@@ -174,9 +188,13 @@ def optimize(
         if sig > 0:
             rule += f", and sigma = {sig:g} given directly"
     else:
-        sig, _, rule = specification(plant, None, sigma, design=True)
+        # A family's decay by default: that of its slowest member's margin.
+        sig, _, rule = min(
+            (specification(p, None, sigma, design=True) for p in plants), key=lambda s: s[0]
+        )
     sig, zeta = _check_spec(sig, zeta)
-    w1 = _check_w1(w1, plant)
+    for p in plants:
+        w1 = _check_w1(w1, p)
     reg = region(plant, sig, zeta=zeta)
     if reg.empty:
         raise ArgumentError(f"sigma: no PI reaches sigma = {sig:.4g} (see hinfpi.max_decay)")
@@ -191,8 +209,17 @@ def optimize(
     on_boundary = float(abscissa(plant, kp, ki)) > -sig - 1e-6 * max(sig, 1e-3)
     certificate = {"rule": rule, **certificate, "on_boundary": bool(on_boundary)}
     # The measured search verified its answer by simulation already.
-    own = certificate.get("step_response") or step_response(plant, kp, ki).metrics()
+    own = certificate.get("step_response") or worst_reference(plant, kp, ki)
     active = certificate.pop("active", ["sigma"] if on_boundary and sig > 0 else [])
+    member = None
+    if isinstance(plant, Family):
+        certificate["members"] = member_check(plant, kp, ki, w1=w1)
+        member = plant.names[int(sensitivity_peak(plant, kp, ki, w1=w1).member)]
+        if plant.sampled:
+            check = verify(plant, kp, ki, sigma=sig, zeta=zeta, w1=w1)
+            if check.flagged:
+                warnings.warn(f"optimize: {check.summary()}", SamplingWarning, stacklevel=2)
+            certificate["verification"] = check.to_dict()
     return Optimum(
         kp=float(kp),
         ki=float(ki),
@@ -203,11 +230,12 @@ def optimize(
         overshoot=float(own["overshoot"]),
         active=tuple(active),
         certificate=certificate,
+        member=member,
     )
 
 
 def _region_optimum(
-    plant: Plant,
+    plant: Plant | Family,
     sig: float,
     zeta: float | None,
     w1: float,
@@ -262,7 +290,8 @@ def _region_optimum(
     polished = _minimax_polish(plant, kp, ki, sig, zeta, w1, w, box)
     if polished is not None and polished[2] < best["J"]:
         kp, ki = polished[0], polished[1]
-    j, wp = sensitivity_peak(plant, kp, ki, w1=w1, w=w)
+    peak = sensitivity_peak(plant, kp, ki, w1=w1, w=w)
+    j, wp = peak[0], peak[1]
     certificate = {
         "method": "coarse sweep, Nelder-Mead multistart inside the region, minimax SLSQP polish",
         "grid": grid,
@@ -276,26 +305,36 @@ def _region_optimum(
 
 
 def _minimax_polish(
-    plant: Plant,
+    plant: Plant | Family,
     kp: float,
     ki: float,
     sig: float,
     zeta: float | None,
     w1: float,
-    w: NDArray,
+    w: Any,
     box: tuple[float, float, float, float],
 ) -> tuple[float, float, float] | None:
     """SLSQP on max t s.t. |1 + L(jω_i)|² >= t at the active frequencies,
     inside `box` (the padded region's bounds): SLSQP's first steps can land
     at gains of 1e16, where no count is certified and each try costs the
-    whole step budget."""
+    whole step budget. For a family, the active frequencies of every
+    member (``w`` one grid per member), each with its member's response."""
     from scipy.optimize import minimize
 
-    g = plant.freqresp(w)
-    h = g / (1j * w)
+    grids = w if isinstance(plant, Family) else (w,)
+    gs, qs = [], []
+    for p, wm in zip(members(plant), grids, strict=True):
+        gm = p.freqresp(wm)
+        hm = gm / (1j * wm)
+        qm = np.abs(1 + kp * gm + ki * hm) ** 2
+        locmin = np.flatnonzero((qm[1:-1] <= qm[:-2]) & (qm[1:-1] <= qm[2:])) + 1
+        gs.append((gm[locmin], hm[locmin]))
+        qs.append(qm)
+    floor = min(float(qm.min()) for qm in qs)
+    g = np.concatenate([gm for gm, _ in gs])
+    h = np.concatenate([hm for _, hm in gs])
     q = np.abs(1 + kp * g + ki * h) ** 2
-    locmin = np.flatnonzero((q[1:-1] <= q[:-2]) & (q[1:-1] <= q[2:])) + 1
-    active = locmin[q[locmin] <= 1.5 * q.min()]
+    active = np.flatnonzero(q <= 1.5 * floor)
     if len(active) == 0:
         return None
     scale = np.array([abs(kp) + 1e-12, abs(ki) + 1e-12])
@@ -316,7 +355,7 @@ def _minimax_polish(
         cons.append({"type": "ineq", "fun": inside})
     res = minimize(
         lambda z: -z[2],
-        np.array([1.0, 1.0, q.min()]),
+        np.array([1.0, 1.0, floor]),
         method="SLSQP",
         constraints=cons,
         bounds=[

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -22,6 +22,7 @@ from . import _native
 from ._arrays import gain_pair, interval, real_number
 from ._json import dumps
 from .errors import ArgumentError, ArgumentTypeError
+from .family import Family
 from .plant import Plant
 
 __all__ = ["Curve", "Region", "region", "contains"]
@@ -50,12 +51,15 @@ class Curve:
         (``-sigma + j omega`` on the shifted line; on the sector's ray for
         ``zeta``); ``-sigma`` on the real-root boundary, ``inf`` on the
         infinite-root boundary.
+    member : str or None
+        The family member whose boundary it is (None for a single plant).
     """
 
     kind: str
     kp: NDArray[np.float64]
     ki: NDArray[np.float64]
     s: NDArray[np.complex128]
+    member: str | None = None
 
     @property
     def omega(self) -> NDArray[np.float64]:
@@ -69,6 +73,7 @@ class Curve:
             "ki": self.ki.tolist(),
             "s_real": self.s.real.tolist(),
             "s_imag": self.s.imag.tolist(),
+            **({} if self.member is None else {"member": self.member}),
         }
 
 
@@ -91,7 +96,7 @@ class Region:
         One closed ``(k, 2)`` array of (kp, ki) vertices per admissible cell.
     """
 
-    plant: Plant
+    plant: Plant | Family
     sigma: float
     zeta: float | None
     window: tuple[float, float, float, float]
@@ -151,13 +156,21 @@ def _check_spec(sigma: Any, zeta: Any) -> tuple[float, float | None]:
 
 
 def contains(
-    plant: Plant, kp: ArrayLike, ki: ArrayLike, *, sigma: float = 0.0, zeta: float | None = None
+    plant: Plant | Family,
+    kp: ArrayLike,
+    ki: ArrayLike,
+    *,
+    sigma: float = 0.0,
+    zeta: float | None = None,
 ) -> NDArray[np.bool_]:
     """True where every closed-loop root at (kp, ki) lies in the D-region.
 
     Rational loops: Routh–Hurwitz on the shifted polynomial (exact sign
     logic). Exact delay: the certified rightmost root of the quasi-polynomial.
+    For a :class:`~hinfpi.Family`, true where it is for every member.
     """
+    if isinstance(plant, Family):
+        return np.logical_and.reduce([contains(p, kp, ki, sigma=sigma, zeta=zeta) for p in plant])
     plant = _check_plant(plant)
     sigma, zeta = _check_spec(sigma, zeta)
     p, i, shape = gain_pair(kp, ki)
@@ -371,7 +384,7 @@ def _max_decay(num: bytes, den: bytes, delay: float) -> Any:
 
 
 def region(
-    plant: Plant,
+    plant: Plant | Family,
     sigma: float = 0.0,
     *,
     zeta: float | None = None,
@@ -382,7 +395,10 @@ def region(
 
     Parameters
     ----------
-    plant : Plant
+    plant : Plant or Family
+        For a family, the intersection of the members' regions (see
+        :class:`Region`); an automatic window is fitted to the intersection,
+        and every member is decomposed in it.
     sigma : float, default 0
         Every root must satisfy ``Re s < -sigma`` (``sigma = 0``: stability).
     zeta : float, optional
@@ -401,6 +417,8 @@ def region(
         Empty at once, without curves, when sigma is at least the largest
         decay any PI reaches (:func:`~hinfpi.max_decay`).
     """
+    if isinstance(plant, Family):
+        return _family_region(plant, sigma, zeta, kp, ki)
     plant = _check_plant(plant)
     sigma, zeta = _check_spec(sigma, zeta)
     if zeta is not None and plant.has_delay:
@@ -457,3 +475,50 @@ def region(
         np.asarray(p.exterior.coords) for p in shapely.get_parts(cells) if not p.is_empty
     )
     return Region(plant, sigma, zeta, window, curves, polygons, cells)
+
+
+def _family_region(
+    family: Family,
+    sigma: float,
+    zeta: float | None,
+    kp: tuple[float, float] | None,
+    ki: tuple[float, float] | None,
+) -> Region:
+    """The intersection of the members' regions, every member decomposed in
+    one window, so that the curves and cells fit together."""
+    if kp is None or ki is None:
+        # Each member's own window first; the common one is then fitted to
+        # their intersection (or spans their windows when it is empty).
+        own = [region(p, sigma, zeta=zeta, kp=kp, ki=ki) for p in family]
+        cells = shapely.intersection_all([r.geometry for r in own])
+        cells = _areal(cells)
+        if cells.is_empty:
+            win = np.array([r.window for r in own])
+            window = (win[:, 0].min(), win[:, 1].max(), win[:, 2].min(), win[:, 3].max())
+        else:
+            x0, y0, x1, y1 = cells.bounds
+            window = _pad(np.array([x0, y0]), np.array([x1, y1]), 0.1)
+        kp = kp if kp is not None else (window[0], window[1])
+        ki = ki if ki is not None else (window[2], window[3])
+    kp, ki = interval(kp, "kp"), interval(ki, "ki")
+    regs = [region(p, sigma, zeta=zeta, kp=kp, ki=ki) for p in family]
+    cells = _areal(shapely.intersection_all([r.geometry for r in regs]))
+    curves = tuple(
+        replace(c, member=name)
+        for name, r in zip(family.names, regs, strict=True)
+        for c in r.curves
+    )
+    polygons = tuple(np.asarray(p.exterior.coords) for p in shapely.get_parts(cells))
+    sigma, zeta = regs[0].sigma, regs[0].zeta
+    return Region(family, sigma, zeta, (kp[0], kp[1], ki[0], ki[1]), curves, polygons, cells)
+
+
+def _areal(geometry: Any) -> Any:
+    """The polygons of an intersection, without the lines and points where
+    cells only touch."""
+    parts = [
+        p
+        for p in shapely.get_parts(shapely.get_parts(geometry))  # collections nest one deep
+        if isinstance(p, shapely.Polygon) and not p.is_empty and p.area > 0
+    ]
+    return shapely.union_all(parts) if parts else shapely.Polygon()

@@ -15,11 +15,12 @@ from ._json import dumps, jsonable
 from .controller import PI, gains
 from .delays import Pade
 from .errors import ArgumentError
+from .family import Family
 from .plant import Plant
 from .region import _check_plant
 from .roots import abscissa
 
-__all__ = ["StepResponse", "step_response"]
+__all__ = ["StepResponse", "step_response", "worst_reference"]
 
 #: Internal samples per horizon when the caller gives no time grid.
 SAMPLES = 6000
@@ -178,19 +179,21 @@ def _grid(plant: Plant, horizon: float) -> tuple[float, int]:
 
 
 def step_response(
-    plant: Plant,
+    plant: Plant | Family,
     kp: float | PI,
     ki: float | None = None,
     t: ArrayLike | None = None,
     *,
     input: Literal["reference", "load"] = "reference",
     band: float = 0.02,
-) -> StepResponse:
+) -> StepResponse | tuple[StepResponse, ...]:
     """Unit step response of the PI loop, with the exact dead time.
 
     Parameters
     ----------
-    plant : Plant
+    plant : Plant or Family
+        For a :class:`~hinfpi.Family`, a tuple of responses, one per member
+        in order (each over its own horizon unless ``t`` is given).
     kp, ki : float
         The controller; or a :class:`~hinfpi.PI` as ``kp`` and no ``ki``.
     t : array_like, optional
@@ -210,6 +213,8 @@ def step_response(
     exactly). The metrics are measured on that grid; y and u at ``t`` are
     the solution at those times, to the same accuracy, not interpolated.
     """
+    if isinstance(plant, Family):
+        return tuple(step_response(p, kp, ki, t, input=input, band=band) for p in plant)
     plant = _check_plant(plant)
     kp, ki = gains(kp, ki)
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")
@@ -268,3 +273,17 @@ def step_response(
     for a in (tt, y, u):
         a.setflags(write=False)
     return StepResponse(input, kp, ki, tt, y, u, band, *ref, *load)
+
+
+def worst_reference(
+    plant: Plant | Family, kp: float, ki: float, *, band: float = 0.02
+) -> dict[str, float]:
+    """The reference step's metrics, or for a family the slowest settling
+    time and the largest overshoot over its members (each member over its
+    own horizon)."""
+    rs = step_response(plant, kp, ki, band=band)
+    rs = rs if isinstance(rs, tuple) else (rs,)
+    return {
+        "settling_time": max(r.settling_time for r in rs),
+        "overshoot": max(r.overshoot for r in rs),
+    }

@@ -15,13 +15,16 @@ from ._arrays import gain_pair
 from ._json import dumps
 from .controller import PI, gains
 from .errors import ArgumentError, UncertifiedWarning
+from .family import Family
 from .plant import Plant
 from .region import _check_plant, region
 
 __all__ = ["abscissa", "max_decay", "MaxDecay"]
 
 
-def abscissa(plant: Plant, kp: ArrayLike | PI, ki: ArrayLike | None = None) -> NDArray[np.float64]:
+def abscissa(
+    plant: Plant | Family, kp: ArrayLike | PI, ki: ArrayLike | None = None
+) -> NDArray[np.float64]:
     """Largest real part of the closed-loop roots at each (kp, ki), certified.
 
     Rational loops: all roots of ``s·den + (kp s + ki)·num`` (Aberth–Ehrlich,
@@ -40,12 +43,18 @@ def abscissa(plant: Plant, kp: ArrayLike | PI, ki: ArrayLike | None = None) -> N
     ``s = 0`` (the D-decomposition's real-root boundary), so the abscissa is
     at least 0 there.
 
+    For a :class:`~hinfpi.Family`, the largest over the members.
+
     Returns
     -------
     ndarray
         The broadcast shape of (kp, ki). NaN where no certificate could be had
-        in double precision, with an :class:`~hinfpi.errors.UncertifiedWarning`.
+        in double precision, with an :class:`~hinfpi.errors.UncertifiedWarning`
+        (for a family, where any member's is NaN).
     """
+    if isinstance(plant, Family):
+        # np.maximum keeps NaN: an uncertified member leaves the worst case unknown.
+        return np.maximum.reduce([abscissa(p, kp, ki) for p in plant])
     plant = _check_plant(plant)
     p, i, shape = gain_pair(*gains(kp, ki))
     out = _native.abscissa(plant.num, plant.den, plant.delay, p, i).reshape(shape)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -12,12 +13,13 @@ from numpy.typing import ArrayLike, NDArray
 from . import _native
 from ._arrays import finite_array
 from ._json import dumps, jsonable
-from .criterion import _check_w1, frequency_grid, sensitivity_peak
+from .criterion import _check_w1, frequency_grid, member_grids, sensitivity_peak
 from .errors import ArgumentError
+from .family import Family, members
 from .plant import Plant
 from .region import _check_plant, _check_spec, contains
 
-__all__ = ["Sweep", "SweepBest", "sweep"]
+__all__ = ["Sweep", "FamilySweep", "SweepBest", "sweep"]
 
 
 @dataclass(frozen=True)
@@ -69,13 +71,13 @@ class Sweep:
         The least J over admissible points, refined; None if none is admissible.
     """
 
-    plant: Plant
+    plant: Plant | Family
     sigma: float
     zeta: float | None
     w1: float
     kp: NDArray[np.float64]
     ki: NDArray[np.float64]
-    w: NDArray[np.float64]
+    w: NDArray[np.float64] | tuple[NDArray[np.float64], ...]
     J: NDArray[np.float64]
     w_peak: NDArray[np.float64]
     abscissa: NDArray[np.float64]
@@ -101,6 +103,24 @@ class Sweep:
         return dumps(self.to_dict())
 
 
+@dataclass(frozen=True, eq=False)
+class FamilySweep(Sweep):
+    """A sweep of a :class:`~hinfpi.Family`: ``J`` is the worst member's,
+    ``abscissa`` the largest, ``admissible`` the joint mask, ``best`` the
+    least worst-case J; ``w`` holds one frequency grid per member.
+
+    Attributes
+    ----------
+    member : ndarray of int
+        The index of the member that attains J at each point.
+    """
+
+    member: NDArray[np.intp]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**super().to_dict(), "member": self.member.tolist()}
+
+
 def _axis(values: ArrayLike, name: str) -> NDArray[np.float64]:
     a = np.ascontiguousarray(finite_array(values, name))
     if a.ndim != 1 or len(a) < 2:
@@ -111,35 +131,21 @@ def _axis(values: ArrayLike, name: str) -> NDArray[np.float64]:
 
 
 def _refine_best(
-    plant: Plant,
-    sigma: float,
-    zeta: float | None,
-    w1: float,
-    w: NDArray,
-    start: tuple,
-    steps: tuple,
-) -> tuple[float, float, float, float]:
-    """Nelder–Mead on J from the best grid point, inside the D-region."""
+    objective: Callable[[float, float], float], start: tuple, steps: tuple
+) -> tuple[float, float]:
+    """Nelder–Mead on ``objective(kp, ki)`` (J, inf off the D-region) from
+    the best grid point, in grid-step units."""
     from scipy.optimize import minimize
 
     (kp0, ki0), (dkp, dki) = start, steps
-
-    def f(x: NDArray[np.float64]) -> float:
-        kp, ki = kp0 + x[0] * dkp, ki0 + x[1] * dki
-        if not contains(plant, kp, ki, sigma=sigma, zeta=zeta):
-            return math.inf
-        return float(sensitivity_peak(plant, kp, ki, w1=w1, w=w)[0])
-
     simplex = np.array([[0.0, 0.0], [0.5, 0.0], [0.0, 0.5]])
     r = minimize(
-        f,
+        lambda x: objective(kp0 + x[0] * dkp, ki0 + x[1] * dki),
         np.zeros(2),
         method="Nelder-Mead",
         options={"initial_simplex": simplex, "xatol": 1e-6, "fatol": 1e-12, "maxiter": 400},
     )
-    kp, ki = kp0 + r.x[0] * dkp, ki0 + r.x[1] * dki
-    j, wp = sensitivity_peak(plant, kp, ki, w1=w1, w=w)
-    return float(kp), float(ki), float(j), float(wp)
+    return float(kp0 + r.x[0] * dkp), float(ki0 + r.x[1] * dki)
 
 
 def local_minima(j: NDArray[np.float64], k: int) -> list[tuple[int, int]]:
@@ -156,28 +162,61 @@ def local_minima(j: NDArray[np.float64], k: int) -> list[tuple[int, int]]:
     return [tuple(idx[o]) for o in order[:k]]
 
 
-def grid_j(
-    plant: Plant,
+def grid_maps(
+    plant: Plant | Family,
     kp: NDArray[np.float64],
     ki: NDArray[np.float64],
     sigma: float,
     zeta: float | None,
     w1: float,
-    w: NDArray[np.float64] | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
-    """J and the D-region mask over ``kp × ki`` (checked axes), without the
-    refined best; and the frequency grid used."""
-    if w is None:
-        corners_p = np.array([kp[0], kp[-1], kp[0], kp[-1]])
-        corners_i = np.array([ki[0], ki[0], ki[-1], ki[-1]])
-        w = frequency_grid(plant, corners_p, corners_i, w1=w1)
-    j, _, _, ok = _native.sweep(plant.num, plant.den, plant.delay, kp, ki, w, w1, sigma, zeta)
+    w: Any = None,
+) -> tuple[NDArray, NDArray, NDArray, NDArray[np.bool_], NDArray[np.intp], Any]:
+    """J, w_peak, abscissa, the D-region mask and the worst member over
+    ``kp × ki`` (checked axes), without the refined best; and the frequency
+    grid used. For a family: the worst member's J and its w_peak, the largest
+    abscissa, the joint mask, and the grids as a tuple, one per member; each
+    member's default grid is its own."""
+    plants = members(plant)
+    given = member_grids(plant, w) if isinstance(plant, Family) else [w]
     shape = (len(ki), len(kp))
-    return j.reshape(shape), ok.reshape(shape), w
+    maps, grids = [], []
+    for p, g in zip(plants, given, strict=True):
+        if g is None:
+            corners_p = np.array([kp[0], kp[-1], kp[0], kp[-1]])
+            corners_i = np.array([ki[0], ki[0], ki[-1], ki[-1]])
+            g = frequency_grid(p, corners_p, corners_i, w1=w1)
+        else:
+            g = np.ascontiguousarray(finite_array(g, "w").ravel())
+        out = _native.sweep(p.num, p.den, p.delay, kp, ki, g, w1, sigma, zeta)
+        maps.append([x.reshape(shape) for x in out])
+        grids.append(g)
+    j = np.stack([m[0] for m in maps])
+    member = np.argmax(j, axis=0)
+    pick = member[None]
+    worst_j = np.take_along_axis(j, pick, 0)[0]
+    w_peak = np.take_along_axis(np.stack([m[1] for m in maps]), pick, 0)[0]
+    a = np.maximum.reduce([m[2] for m in maps])
+    ok = np.logical_and.reduce([m[3] for m in maps])
+    return worst_j, w_peak, a, ok, member, tuple(grids) if isinstance(plant, Family) else grids[0]
+
+
+def grid_j(
+    plant: Plant | Family,
+    kp: NDArray[np.float64],
+    ki: NDArray[np.float64],
+    sigma: float,
+    zeta: float | None,
+    w1: float,
+    w: Any = None,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], Any]:
+    """J and the D-region mask over ``kp × ki`` (the worst member's J and the
+    joint mask for a family), and the frequency grid used."""
+    j, _, _, ok, _, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
+    return j, ok, w
 
 
 def sweep(
-    plant: Plant,
+    plant: Plant | Family,
     kp: ArrayLike,
     ki: ArrayLike,
     *,
@@ -190,7 +229,10 @@ def sweep(
 
     Parameters
     ----------
-    plant : Plant
+    plant : Plant or Family
+        For a :class:`~hinfpi.Family`, a :class:`FamilySweep`: the worst
+        member's J at each point (and which member it is), the largest
+        abscissa, the joint mask, and ``best`` the least worst-case J.
     kp, ki : array_like
         1-D increasing grids.
     sigma, zeta : float
@@ -199,7 +241,7 @@ def sweep(
         Band edge of J.
     w : array_like, optional
         Frequency grid; default :func:`hinfpi.frequency_grid` over the
-        grid's controllers (see there for how it is chosen).
+        grid's controllers (see there for how it is chosen), per member.
 
     Notes
     -----
@@ -207,28 +249,31 @@ def sweep(
     frequency; each (controller, frequency) pair costs four fused
     multiply-adds in the core, with no grid × frequency temporaries.
     """
-    plant = _check_plant(plant)
+    plants = [_check_plant(p) for p in members(plant)]
     sigma, zeta = _check_spec(sigma, zeta)
-    w1 = _check_w1(w1, plant)
+    for p in plants:
+        w1 = _check_w1(w1, p)
     kp, ki = _axis(kp, "kp"), _axis(ki, "ki")
-    if w is None:
-        corners_p = np.array([kp[0], kp[-1], kp[0], kp[-1]])
-        corners_i = np.array([ki[0], ki[0], ki[-1], ki[-1]])
-        w = frequency_grid(plant, corners_p, corners_i, w1=w1)
-    else:
-        w = np.ascontiguousarray(finite_array(w, "w").ravel())
-    j, wp, a, ok = _native.sweep(plant.num, plant.den, plant.delay, kp, ki, w, w1, sigma, zeta)
-    shape = (len(ki), len(kp))
-    j, wp, a, ok = (x.reshape(shape) for x in (j, wp, a, ok))
+    j, wp, a, ok, member, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
+    shape = j.shape
+
+    def objective(p: float, i: float) -> float:
+        if not contains(plant, p, i, sigma=sigma, zeta=zeta):
+            return math.inf
+        return float(sensitivity_peak(plant, p, i, w1=w1, w=w)[0])
+
     best = None
     candidates = np.where(ok & np.isfinite(j), j, np.inf)
     if np.isfinite(candidates).any():
         r, c = np.unravel_index(np.argmin(candidates), shape)
-        steps = (kp[1] - kp[0], ki[1] - ki[0])
-        refined = _refine_best(plant, sigma, zeta, w1, w, (kp[c], ki[r]), steps)
+        x, y = _refine_best(objective, (kp[c], ki[r]), (kp[1] - kp[0], ki[1] - ki[0]))
+        peak = sensitivity_peak(plant, x, y, w1=w1, w=w)
+        refined = (x, y, float(peak[0]), float(peak[1]))
         if refined[2] > j[r, c]:  # never worse than the grid
             refined = (float(kp[c]), float(ki[r]), float(j[r, c]), float(wp[r, c]))
         best = SweepBest(*refined, float(kp[c]), float(ki[r]), float(j[r, c]))
-    for x in (j, wp, a, ok):
-        x.setflags(write=False)
+    for x_ in (j, wp, a, ok, member):
+        x_.setflags(write=False)
+    if isinstance(plant, Family):
+        return FamilySweep(plant, sigma, zeta, w1, kp, ki, w, j, wp, a, ok, best, member)
     return Sweep(plant, sigma, zeta, w1, kp, ki, w, j, wp, a, ok, best)
