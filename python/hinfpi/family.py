@@ -9,8 +9,10 @@ sample (:func:`hinfpi.verify`).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import pickle
+import re
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -22,7 +24,12 @@ from ._json import dumps
 from .errors import ArgumentError, ArgumentTypeError
 from .plant import Plant
 
-__all__ = ["Family", "members"]
+__all__ = ["Family", "members", "varied", "VARY"]
+
+#: What :meth:`Family.vary` can vary: ``k`` scales the gain, ``delay`` sets
+#: the dead time, ``tau`` scales every time constant, ``T1``, ``T2``, ... set
+#: the time constants of a denominator of real first-order lags, largest first.
+VARY = "k, delay, tau, T1, T2, ..."
 
 #: Most members a family may hold (each analysis costs one per member).
 MAX_MEMBERS = 20_000
@@ -167,6 +174,34 @@ class Family:
         fam._set(plants, names, nominal, checked, n, params, build)
         return fam
 
+    @classmethod
+    def vary(cls, plant: Plant, *, n: int = 5, **ranges: tuple[float, float]) -> Family:
+        """``plant`` with its gain, dead time or time constants over ranges.
+
+        Parameters
+        ----------
+        plant : Plant
+            The nominal model (kept as the family's nominal).
+        n : int
+            Values per range.
+        **ranges : (lo, hi)
+            ``k``: a factor on the gain (``k=(0.85, 1.15)`` is ±15 %);
+            ``delay``: the dead time itself; ``tau``: a factor on every time
+            constant (``G(tau·s)``, delay kept); ``T1``, ``T2``, ...: the
+            time constants of a denominator of real first-order lags,
+            largest first. The builder is :func:`varied`, so the family keeps
+            it through pickling.
+        """
+        for name in ranges:
+            if name not in ("k", "delay", "tau") and not re.fullmatch(r"T[1-9]", name):
+                raise ArgumentError(f"ranges: cannot vary {name!r}; choose from {VARY}")
+        if any(re.fullmatch(r"T[1-9]", name) for name in ranges):
+            lags = _lags(plant)
+            for name in ranges:
+                if name.startswith("T") and int(name[1:]) > len(lags):
+                    raise ArgumentError(f"{name}: the plant has {len(lags)} lags")
+        return cls.grid(functools.partial(varied, plant), n=n, nominal=plant, **ranges)
+
     # Sampling -----------------------------------------------------------
 
     @property
@@ -284,3 +319,38 @@ def members(target: Plant | Family) -> tuple[Plant, ...]:
     if isinstance(target, Family):
         return target.plants
     return (target,)
+
+
+def _lags(plant: Plant) -> list[float]:
+    """The time constants of a denominator of real first-order lags, largest first."""
+    roots = np.roots(plant.den)
+    if (
+        len(roots) == 0
+        or np.any(np.abs(roots.imag) > 1e-9 * np.abs(roots))
+        or np.any(roots.real >= 0)
+    ):
+        raise ArgumentError(
+            "T1: the plant's denominator is not a product of stable real first-order lags "
+            "(vary tau, a factor on every time constant, instead)"
+        )
+    return sorted((-1.0 / r.real for r in roots), reverse=True)
+
+
+def varied(plant: Plant, **params: float) -> Plant:
+    """``plant`` with the parameters of :meth:`Family.vary` applied: ``k``
+    scales the gain, ``tau`` every time constant, ``delay`` replaces the
+    dead time, ``T1``, ``T2``, ... replace lags (largest first)."""
+    num, den = np.array(plant.num), np.array(plant.den)
+    lags = {k: v for k, v in params.items() if k.startswith("T")}
+    if lags:
+        taus = _lags(plant)
+        for name, value in lags.items():
+            taus[int(name[1:]) - 1] = value
+        # Same static gain and leading coefficient convention: den(0) kept.
+        scale = den[-1]
+        den = scale * functools.reduce(np.polymul, [[t, 1.0] for t in taus], np.ones(1))
+    tau = params.get("tau", 1.0)
+    if tau != 1.0:
+        num = num * tau ** np.arange(len(num) - 1, -1, -1)
+        den = den * tau ** np.arange(len(den) - 1, -1, -1)
+    return Plant(params.get("k", 1.0) * num, den, params.get("delay", plant.delay))
