@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -17,13 +18,15 @@ from ._arrays import integer, real_number
 from ._json import dumps
 from .controller import PI, TimeUnit
 from .criterion import _check_w1, _plant_frequencies, sensitivity_peak
-from .errors import ArgumentError, ArgumentTypeError, SpecificationError
+from .errors import ArgumentError, ArgumentTypeError, SamplingWarning, SpecificationError
+from .family import Family, members
 from .margins import Margins, margins
 from .plant import Plant
 from .region import Region, _check_plant, region
 from .responses import StepResponse, default_horizon, step_response
 from .roots import abscissa, max_decay
 from .tradeoff import Tradeoff, spread, tradeoff
+from .verify import Verification, verify
 
 __all__ = ["Candidate", "Catalogue", "catalogue", "settling_sigma", "SETTLING_RULE"]
 
@@ -163,6 +166,19 @@ class Candidate:
         (``reference.settling_time <= Ts``); None without a target.
     meets_overshoot : bool or None
         Whether its measured overshoot is within the bound; None without one.
+
+    For a family, ``J`` and ``margins`` are the worst member's, ``decay`` the
+    slowest member's, ``reference`` and ``load`` the nominal plant's, and:
+
+    members, member_loads : tuple of StepResponse
+        Every member's reference and load responses; "meets" holds for all.
+    nominal_J : float or None
+        J of the nominal plant.
+    worst : str or None
+        The member whose J is the worst case.
+    verification : Verification or None
+        For a family sampled from ranges, the check on a finer sample
+        (:func:`hinfpi.verify`).
     """
 
     name: str
@@ -177,6 +193,28 @@ class Candidate:
     load: StepResponse
     meets_settling_time: bool | None = None
     meets_overshoot: bool | None = None
+    members: tuple[StepResponse, ...] = ()
+    member_loads: tuple[StepResponse, ...] = ()
+    nominal_J: float | None = None
+    worst: str | None = None
+    verification: Verification | None = None
+
+    def worst_of(self, load: bool, metric: str) -> float:
+        """A metric's worst (largest) value over the members, or the plant's."""
+        rs = (self.member_loads if load else self.members) or (
+            self.load if load else self.reference,
+        )
+        return max(getattr(r, metric) for r in rs)
+
+    @property
+    def settling_time(self) -> float:
+        """The measured settling time; for a family the slowest member's."""
+        return self.worst_of(False, "settling_time")
+
+    @property
+    def overshoot(self) -> float:
+        """The measured overshoot in %; for a family the largest."""
+        return self.worst_of(False, "overshoot")
 
     @property
     def meets(self) -> bool:
@@ -196,6 +234,17 @@ class Candidate:
         def num(x: float | None) -> float | None:
             return None if x is None or not math.isfinite(x) else float(x)
 
+        family = {}
+        if self.members:
+            v = self.verification
+            family = {
+                "J_nominal": num(self.nominal_J),
+                "worst_member": self.worst,
+                "settling_time_nominal": num(self.reference.settling_time),
+                "verified_finer": None if v is None else not v.flagged,
+                "finer_worst_J": None if v is None else num(v.fine_J),
+                "finer_worst_member": None if v is None else v.worst,
+            }
         return {
             "name": self.name,
             "kp": self.kp,
@@ -215,24 +264,29 @@ class Candidate:
             "gain_crossover": num(m.gain_crossover),
             "decay": num(self.decay),
             "target_settling_time": target,
-            "settling_time": num(self.reference.settling_time),
+            "settling_time": num(self.settling_time),
             "meets_settling_time": self.meets_settling_time,
             "meets_overshoot": self.meets_overshoot,
-            "overshoot_pct": num(self.reference.overshoot),
+            "overshoot_pct": num(self.overshoot),
             "rise_time": num(self.reference.rise_time),
-            "load_iae": num(self.load.iae),
-            "load_peak": num(self.load.peak),
-            "load_recovery_time": num(self.load.recovery_time),
+            "load_iae": num(self.worst_of(True, "iae")),
+            "load_peak": num(self.worst_of(True, "peak")),
+            "load_recovery_time": num(self.worst_of(True, "recovery_time")),
+            **family,
         }
 
 
 @dataclass(frozen=True, eq=False)
 class Catalogue:
-    """Candidates for one plant and specification.
+    """Candidates for one plant (or family) and specification.
 
     Attributes
     ----------
-    plant : Plant
+    plant : Plant or Family
+        For a family: the region is the intersection, candidates are placed
+        on its boundary, and each candidate carries every member's responses
+        (see :class:`Candidate`); the settling time that "meets" is the
+        slowest member's.
     sigma, zeta : float
         The D-region: roots with ``Re s < -sigma`` (and in the ζ sector).
     settling_time : float or None
@@ -260,7 +314,7 @@ class Catalogue:
         J–load-IAE front (:mod:`hinfpi.tradeoff`).
     """
 
-    plant: Plant
+    plant: Plant | Family
     sigma: float
     zeta: float | None
     settling_time: float | None
@@ -273,6 +327,11 @@ class Catalogue:
     overshoot: float | None = None
     optimum_note: str = ""
     tradeoff: Tradeoff | None = None
+
+    @property
+    def family(self) -> Family | None:
+        """The family designed for, or None for one plant."""
+        return self.plant if isinstance(self.plant, Family) else None
 
     @property
     def meeting(self) -> tuple[Candidate, ...]:
@@ -327,6 +386,7 @@ class Catalogue:
         return {
             "plant": self.plant.to_dict(),
             "plant_text": str(self.plant),
+            **({} if self.family is None else {"family": True}),
             "time_unit": time_unit,
             "sigma": self.sigma,
             "zeta": self.zeta,
@@ -374,6 +434,37 @@ def _boundary_points(reg: Region, n: int) -> list[tuple[float, float, complex]]:
     return [(float(crb.kp[idx[p]]), float(crb.ki[idx[p]]), complex(crb.s[idx[p]])) for p in picks]
 
 
+def _family_boundary_points(reg: Region, n: int) -> list[tuple[float, float, complex]]:
+    """n points where some member's complex-root boundary bounds the
+    intersection, evenly spread in arc length along the intersection's
+    outline (the outline runs over several members' curves)."""
+    kp0, kp1, ki0, ki1 = reg.window
+    span = np.array([kp1 - kp0, ki1 - ki0])
+    outline = max(shapely.get_parts(reg.geometry), key=lambda g: g.area).exterior
+    ring = shapely.LineString(np.asarray(outline.coords) / span)
+    rows = [
+        (c.kp[k], c.ki[k], c.s[k])
+        for c in reg.curves
+        if c.kind == "complex"
+        for k in np.flatnonzero(
+            shapely.distance(shapely.points(c.kp, c.ki), reg.geometry.boundary)
+            <= 1e-9 * float(span.max())
+        )
+    ]
+    if len(rows) < 2:
+        raise ArgumentError("placement: the region has no complex-root boundary to place on")
+    xy = np.array([(a, b) for a, b, _ in rows])
+    at = shapely.line_locate_point(ring, shapely.points(xy / span))
+    # The outline is closed: start the run after its widest gap (the part
+    # bounded by real-root lines), so that the complex part is one stretch.
+    order = np.argsort(at)
+    gaps = np.diff(np.concatenate([at[order], [at[order[0]] + ring.length]]))
+    start = at[order[(int(np.argmax(gaps)) + 1) % len(order)]]
+    run = (at - start) % ring.length
+    picks = [int(np.argmin(np.abs(run - run.max() * (k + 0.5) / n))) for k in range(n)]
+    return [(float(xy[p, 0]), float(xy[p, 1]), complex(rows[p][2])) for p in picks]
+
+
 def _interior_points(reg: Region, n: int) -> list[tuple[float, float, None]]:
     """The region's mid-line: at n kp spread evenly over its kp span, the
     midpoint in ki of its vertical section."""
@@ -388,7 +479,7 @@ def _interior_points(reg: Region, n: int) -> list[tuple[float, float, None]]:
 
 
 def _evaluate(
-    plant: Plant,
+    plant: Plant | Family,
     name: str,
     kp: float,
     ki: float,
@@ -396,29 +487,48 @@ def _evaluate(
     w1: float,
     horizon: float,
     bounds: tuple[float | None, float | None],
+    region_spec: tuple[float, float | None],
 ) -> Candidate:
-    j, wj = sensitivity_peak(plant, kp, ki, w1=w1)
+    peak = sensitivity_peak(plant, kp, ki, w1=w1)
     t = np.linspace(0.0, horizon, 1500)
-    reference = step_response(plant, kp, ki, t, input="reference")
+    fam = plant if isinstance(plant, Family) else None
+    nominal = plant if fam is None else fam.nominal
+    reference = step_response(nominal, kp, ki, t, input="reference")
+    load = step_response(nominal, kp, ki, t, input="load")
+    family: dict[str, Any] = {}
+    if fam is not None:
+        sig, zeta = region_spec
+        family = {
+            "members": step_response(fam, kp, ki, t, input="reference"),
+            "member_loads": step_response(fam, kp, ki, t, input="load"),
+            "nominal_J": float(sensitivity_peak(nominal, kp, ki, w1=w1)[0]),
+            "worst": fam.names[int(peak.member)],
+            "verification": verify(fam, kp, ki, sigma=sig, zeta=zeta, w1=w1)
+            if fam.sampled
+            else None,
+        }
     target, overshoot = bounds
+    slowest = max(r.settling_time for r in family.get("members", (reference,)))
+    largest = max(r.overshoot for r in family.get("members", (reference,)))
     return Candidate(
         name=name,
         kp=kp,
         ki=ki,
         s=s,
-        J=float(j),
-        w_J=float(wj),
+        J=float(peak[0]),
+        w_J=float(peak[1]),
         decay=-float(abscissa(plant, kp, ki)),
         margins=margins(plant, kp, ki),
         reference=reference,
-        load=step_response(plant, kp, ki, t, input="load"),
-        meets_settling_time=None if target is None else bool(reference.settling_time <= target),
-        meets_overshoot=None if overshoot is None else bool(reference.overshoot <= overshoot),
+        load=load,
+        meets_settling_time=None if target is None else bool(slowest <= target),
+        meets_overshoot=None if overshoot is None else bool(largest <= overshoot),
+        **family,
     )
 
 
 def catalogue(
-    plant: Plant,
+    plant: Plant | Family,
     *,
     settling_time: float | None = None,
     sigma: float | None = None,
@@ -434,7 +544,15 @@ def catalogue(
 
     Parameters
     ----------
-    plant : Plant
+    plant : Plant or Family
+        For a :class:`~hinfpi.Family`: the region is the intersection of
+        the members', candidates are placed on its boundary, J is the worst
+        member's (with the nominal's beside it), "meets" must hold for every
+        member, and for a family sampled from ranges every candidate is
+        checked on a 4 times finer sample (:func:`hinfpi.verify`; a
+        :class:`~hinfpi.errors.SamplingWarning` names those that fail).
+        ``placement="pareto"`` needs the measured map of one plant and is
+        refused.
     settling_time, sigma : float
         The specification: one of them. A settling time becomes
         ``sigma = ln(50)/Ts`` (:data:`SETTLING_RULE`). With neither, or with
@@ -476,7 +594,13 @@ def catalogue(
     ``delay + ln(2500)/sigma``: long enough for any loop of the D-region, so
     that a candidate outside it (explicit placement) cannot ask for more.
     """
-    plant = _check_plant(plant)
+    plants = [_check_plant(p) for p in members(plant)]
+    fam = plant if isinstance(plant, Family) else None
+    if fam is not None and placement == "pareto":
+        raise ArgumentError(
+            "placement: 'pareto' is not available for a family (its front needs one plant's "
+            "measured map); use 'boundary', 'interior' or explicit controllers"
+        )
     if isinstance(placement, str):
         n = integer(n, "n", minimum=1, maximum=MAX_CANDIDATES)
         if placement not in PLACEMENTS:
@@ -488,10 +612,14 @@ def catalogue(
         raise ArgumentTypeError(
             f"progress: must be callable as progress(done, total), got {type(progress).__name__}"
         )
-    sig, target, rule = specification(plant, settling_time, sigma, design=True)
+    # A family's decay by default: that of its slowest member's margin.
+    sig, target, rule = min(
+        (specification(p, settling_time, sigma, design=True) for p in plants), key=lambda s: s[0]
+    )
     if overshoot is not None:
         overshoot = real_number(overshoot, "overshoot", minimum=0.0)
-    w1 = _check_w1(w1, plant)
+    for p in plants:
+        w1 = _check_w1(w1, p)
     reg = region(plant, sig, zeta=zeta)
     kind = placement if isinstance(placement, str) else "explicit"
     if kind != "explicit" and reg.empty:
@@ -504,7 +632,8 @@ def catalogue(
         # An overshoot bound alone keeps the sigma region (see optimize).
         opt, note = _optimum(plant, target, overshoot, None if target else sig, zeta, w1)
     trade = None
-    if measured or kind == "pareto":
+    # A family's measured map would be every member's worst case; not drawn.
+    if fam is None and (measured or kind == "pareto"):
         # Measured bounds: every stabilising PI; else the sigma region.
         base = region(plant, 0.0, zeta=zeta) if measured else reg
         extra = None if opt is None else np.array([[opt.kp, opt.ki, opt.J, opt.load_iae]])
@@ -521,8 +650,8 @@ def catalogue(
         )
     pts = _placement(reg, kind, placement, n, trade)
     horizon = min(
-        max(default_horizon(plant, p[0], p[1]) for p in pts),
-        plant.delay + math.log(50.0 / 0.02) / sig,
+        max(default_horizon(m, p[0], p[1]) for p in pts for m in plants),
+        max(m.delay for m in plants) + math.log(50.0 / 0.02) / sig,
     )
     if target is not None:
         horizon = max(horizon, 1.5 * target)
@@ -531,9 +660,19 @@ def catalogue(
         jobs.append(("opt", opt.kp, opt.ki, None))
     done = []
     for name, kp, ki, s in jobs:
-        done.append(_evaluate(plant, name, kp, ki, s, w1, horizon, (target, overshoot)))
+        done.append(
+            _evaluate(plant, name, kp, ki, s, w1, horizon, (target, overshoot), (sig, zeta))
+        )
         if progress is not None:
             progress(len(done), len(jobs))
+    flagged = [c.name for c in done if c.verification is not None and c.verification.flagged]
+    if flagged:
+        warnings.warn(
+            f"catalogue: {', '.join(flagged)} fail on a finer sample of the family's ranges "
+            "(see each candidate's verification)",
+            SamplingWarning,
+            stacklevel=2,
+        )
     best_of_all = done.pop() if opt is not None else None
     return Catalogue(
         plant,
@@ -553,7 +692,7 @@ def catalogue(
 
 
 def _optimum(
-    plant: Plant,
+    plant: Plant | Family,
     target: float | None,
     overshoot: float | None,
     sigma: float | None,
@@ -564,12 +703,16 @@ def _optimum(
     from .optimize import optimize
 
     try:
-        opt = optimize(
-            plant, settling_time=target, overshoot=overshoot, sigma=sigma, zeta=zeta, w1=w1
-        )
+        # The finer check of a family's optimum is the catalogue's (every
+        # candidate, "opt" among them): one warning, not two.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SamplingWarning)
+            opt = optimize(
+                plant, settling_time=target, overshoot=overshoot, sigma=sigma, zeta=zeta, w1=w1
+            )
     except SpecificationError as exc:
         return None, str(exc)
-    iae = step_response(plant, opt.kp, opt.ki, input="load").iae
+    iae = max(step_response(p, opt.kp, opt.ki, input="load").iae for p in members(plant))
     return _WithIae(opt.kp, opt.ki, opt.J, iae), ""
 
 
@@ -590,7 +733,8 @@ def _placement(
 ) -> list[tuple[float, float, complex | None]]:
     """The candidates' (kp, ki, root on the edge or None), by kp."""
     if kind == "boundary":
-        pts = _boundary_points(reg, n)
+        family = isinstance(reg.plant, Family)
+        pts = _family_boundary_points(reg, n) if family else _boundary_points(reg, n)
     elif kind == "interior":
         pts = _interior_points(reg, n)
     elif kind == "pareto":

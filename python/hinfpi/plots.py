@@ -104,21 +104,31 @@ def _spec(cat: Catalogue) -> str:
 
 def plot_region(cat: Catalogue, ax: Any = None) -> Any:
     """The (kp, ki) plane: the admissible region, its boundary curves and the
-    candidates C1…Cn, the one of least J marked."""
+    candidates C1…Cn, the one of least J marked. For a family, every
+    member's boundary faint and their intersection filled."""
     fig, ax = _axes(ax)
     reg = cat.region
+    fam = cat.family
+    what = "admissible region" if fam is None else f"robust region (all {len(fam)} plants)"
     for k, poly in enumerate(reg.polygons):
         ax.fill(
             poly[:, 0],
             poly[:, 1],
             color="tab:green",
-            alpha=0.18,
+            alpha=0.18 if fam is None else 0.35,
             lw=0,
-            label="admissible region" if k == 0 else None,
+            label=what if k == 0 else None,
         )
+    labelled: set[str] = set()
     for curve in reg.curves:
         style = dict(_CURVE_STYLE[curve.kind])
-        ax.plot(curve.kp, curve.ki, lw=1.3, **style)
+        if fam is not None:
+            # One legend entry per kind, for all members.
+            kind = style.pop("label", None)
+            style["label"] = f"{kind}, each plant" if kind and kind not in labelled else None
+            labelled.add(kind)
+            style.update(alpha=0.35)
+        ax.plot(curve.kp, curve.ki, lw=1.3 if fam is None else 0.7, **style)
     best = cat.best
     for c, col in zip(cat.candidates, _colors(len(cat.candidates)), strict=True):
         ax.plot(c.kp, c.ki, "o", color=col, mec="black", ms=7, zorder=5)
@@ -209,31 +219,50 @@ def plot_tradeoff(cat: Catalogue, ax: Any = None) -> Any:
     return fig
 
 
+def _band(ax: Any, c: Any, load: bool, color: Any) -> None:
+    """A family candidate's responses: the band of every member's output."""
+    rs = c.member_loads if load else c.members
+    if rs:
+        y = np.array([r.y for r in rs])
+        ax.fill_between(rs[0].t, y.min(axis=0), y.max(axis=0), color=color, alpha=0.15, lw=0)
+
+
+def _response_label(c: Any, load: bool) -> str:
+    """The measured figures; for a family the worst member's, the nominal's beside."""
+    r = c.load if load else c.reference
+    if load:
+        if c.members:
+            iae, peak = c.worst_of(True, "iae"), c.worst_of(True, "peak")
+            return f"{c.name}: IAE ≤ {iae:.3g}, peak ≤ {peak:.3g}"
+        return f"{c.name}: IAE {r.iae:.3g}, peak {r.peak:.3g}"
+    if c.members:
+        return (
+            f"{c.name}: $T_s$ ≤ {c.settling_time:.3g} (nominal {r.settling_time:.3g}), "
+            f"overshoot ≤ {c.overshoot:.2g} %"
+        )
+    return f"{c.name}: $T_s$ {r.settling_time:.3g}, overshoot {r.overshoot:.2g} %"
+
+
 def _responses(cat: Catalogue, ax: Any, load: bool) -> Any:
     fig, ax = _axes(ax)
     best = cat.best
     for c, col in zip(cat.candidates, _colors(len(cat.candidates)), strict=True):
         r = c.load if load else c.reference
-        label = (
-            f"{c.name}: IAE {r.iae:.3g}, peak {r.peak:.3g}"
-            if load
-            else f"{c.name}: $T_s$ {r.settling_time:.3g}, overshoot {r.overshoot:.2g} %"
-        )
-        ax.plot(r.t, r.y, color=col, lw=2.4 if c is best else 1.3, label=label)
+        _band(ax, c, load, col)
+        bold = c is best or cat.family is not None  # a family's nominal is drawn bold
+        ax.plot(r.t, r.y, color=col, lw=2.4 if bold else 1.3, label=_response_label(c, load))
     if cat.optimum is not None:
         o = cat.optimum
         r = o.load if load else o.reference
-        label = (
-            f"opt: IAE {r.iae:.3g}, peak {r.peak:.3g}"
-            if load
-            else f"opt: $T_s$ {r.settling_time:.3g}, overshoot {r.overshoot:.2g} %"
-        )
-        ax.plot(r.t, r.y, color="black", ls="--", lw=1.5, label=label)
+        _band(ax, o, load, "black")
+        ax.plot(r.t, r.y, color="black", ls="--", lw=1.5, label=_response_label(o, load))
+    if cat.family is not None:
+        ax.fill_between([], [], color="grey", alpha=0.3, label="band: every plant of the family")
     band = cat.candidates[0].reference.band
     if load:
         ax.axhline(0, color="grey", lw=0.6)
         ax.set_ylabel("y (unit load step at the plant input)")
-        ax.set_title(f"Load-disturbance responses ({_spec(cat)})")
+        ax.set_title(f"Load-disturbance responses{_nominal(cat)} ({_spec(cat)})")
     else:
         ax.axhspan(1 - band, 1 + band, color="tab:green", alpha=0.15, label=f"±{band:.0%} band")
         if cat.settling_time is not None:
@@ -245,12 +274,16 @@ def _responses(cat: Catalogue, ax: Any, load: bool) -> Any:
                 label=f"target $T_s$ = {cat.settling_time:.4g}",
             )
         ax.set_ylabel("y (unit reference step)")
-        ax.set_title(f"Reference responses ({_spec(cat)})")
+        ax.set_title(f"Reference responses{_nominal(cat)} ({_spec(cat)})")
     ax.set_xlabel("t")
     ax.set_xlim(0, cat.candidates[0].reference.t[-1])
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     return fig
+
+
+def _nominal(cat: Catalogue) -> str:
+    return "" if cat.family is None else ", nominal plant bold"
 
 
 def plot_reference(cat: Catalogue, ax: Any = None) -> Any:
@@ -265,15 +298,32 @@ def plot_disturbance(cat: Catalogue, ax: Any = None) -> Any:
 
 
 def plot_criterion(cat: Catalogue, ax: Any = None) -> Any:
-    """J of each candidate (and Ms when J is band-limited), least J marked."""
+    """J of each candidate (and Ms when J is band-limited), least J marked;
+    for a family the worst case, with the nominal plant's J beside it."""
     fig, ax = _axes(ax)
     every = cat.everything
     names = [c.name for c in every]
     j = np.array([c.J for c in every])
     cols = ["gold" if c is cat.optimum else "red" if c is cat.best else "tab:blue" for c in every]
     x = np.arange(len(names))
-    bars = ax.bar(x, j, color=cols, width=0.6)
+    fam = cat.family
+    width = 0.6 if fam is None else 0.38
+    shift = 0.0 if fam is None else -width / 2
+    bars = ax.bar(
+        x + shift, j, color=cols, width=width, label=None if fam is None else "worst case"
+    )
     ax.bar_label(bars, fmt="%.4g", fontsize=8)
+    if fam is not None:
+        nominal = ax.bar(
+            x - shift,
+            [c.nominal_J for c in every],
+            color=cols,
+            alpha=0.4,
+            width=width,
+            label="nominal plant",
+        )
+        ax.bar_label(nominal, fmt="%.4g", fontsize=7)
+        ax.legend(fontsize=8)
     if not np.isinf(cat.w1):
         ms = [c.margins.ms for c in every]
         ax.plot(x, ms, "k_", ms=20, mew=2, label="Ms (unbounded band)")
@@ -282,7 +332,8 @@ def plot_criterion(cat: Catalogue, ax: Any = None) -> Any:
     ax.set_ylim(0, 1.15 * float(np.max(j[np.isfinite(j)], initial=1.0)))
     band = r"\infty" if np.isinf(cat.w1) else f"{cat.w1:.3g}"
     ax.set_ylabel(rf"$J = \sup_{{0<\omega\leq{band}}} |S(j\omega)|$")
-    ax.set_title(f"Criterion per candidate; least: {cat.best.name} (J = {cat.best.J:.4g})")
+    worst = "" if fam is None else f" over {len(fam)} plants"
+    ax.set_title(f"Criterion per candidate{worst}; least: {cat.best.name} (J = {cat.best.J:.4g})")
     return fig
 
 
@@ -304,17 +355,28 @@ def plot_bode(cat: Catalogue, candidate: str | None = None, ax: Any = None) -> A
         am, ap = ax
         fig = am.figure
     m = c.margins
-    w = frequency_grid(cat.plant, c.kp, c.ki)
+    # A family's margins are its worst member's: that loop is drawn, the others faint.
+    fam = cat.family
+    plant = cat.plant if fam is None else fam[m.index]
+    w = frequency_grid(plant, c.kp, c.ki)
     # Up to a decade past the crossovers: beyond, a delay's phase only spins.
     top = np.nanmax([m.gain_crossover, m.phase_crossover, c.w_J, w[0] * 10])
     w = np.geomspace(w[0], min(w[-1], 10.0 * top), 2000)
-    loop = loop_response(cat.plant, c.kp, c.ki, w)
-    am.loglog(w, np.abs(loop), color="tab:blue")
+
+    def phase_of(loop: Any) -> Any:
+        phase = np.degrees(np.unwrap(np.angle(loop)))
+        # Show the phase near the usual branch: -90° at low frequency for a PI.
+        return phase - 360.0 * np.round((phase[0] + 90.0) / 360.0)
+
+    for other in () if fam is None else fam:
+        loop = loop_response(other, c.kp, c.ki, w)
+        am.loglog(w, np.abs(loop), color="0.6", lw=0.6, alpha=0.6)
+        ap.semilogx(w, phase_of(loop), color="0.6", lw=0.6, alpha=0.6)
+    loop = loop_response(plant, c.kp, c.ki, w)
+    label = None if fam is None else f"worst plant: {m.member}"
+    am.loglog(w, np.abs(loop), color="tab:blue", label=label)
     am.axhline(1.0, color="grey", lw=0.8)
-    phase = np.degrees(np.unwrap(np.angle(loop)))
-    # Show the phase near the usual branch: -90° at low frequency for a PI.
-    phase -= 360.0 * np.round((phase[0] + 90.0) / 360.0)
-    ap.semilogx(w, phase, color="tab:blue")
+    ap.semilogx(w, phase_of(loop), color="tab:blue")
     ap.axhline(-180.0, color="grey", lw=0.8)
     if np.isfinite(m.gain_crossover):
         am.axvline(m.gain_crossover, color="tab:green", ls="--", lw=1)

@@ -12,6 +12,7 @@ from typing import Any
 
 from .catalogue import Catalogue
 from .controller import PI, TimeUnit
+from .family import Family
 from .identify import Fit
 from .plots import (
     plot_bode,
@@ -147,9 +148,50 @@ def _optimum_note(cat: Catalogue) -> str:
     )
     return (
         f" The least J {where} is {o.J:.6g}, at kp = {o.kp:.6g}, ki = {o.ki:.6g}"
-        f" (row “opt”; measured settling time {o.reference.settling_time:.4g}, overshoot"
-        f" {o.reference.overshoot:.2f} %)."
+        f" (row “opt”; measured settling time {o.settling_time:.4g}, overshoot"
+        f" {o.overshoot:.2f} %)."
     )
+
+
+#: The family's extra columns: the nominal plant's J, the worst member, and
+#: the check on the finer sample.
+_FAMILY_COLUMNS = (
+    ("J_nominal", "J nominal", "{:.4f}"),
+    ("worst_member", "worst plant", "{}"),
+    ("verified_finer", "finer sample", "{}"),
+)
+
+
+def _family_html(cat: Catalogue, fam: Family) -> str:
+    """The family: its ranges or members, the nominal plant, and what the
+    finer sample found."""
+    rows = "".join(
+        f"<tr><td>{html.escape(name)}</td><td>{_written(str(p))}</td></tr>"
+        for name, p in zip(fam.names, fam, strict=True)
+    )
+    spans = (
+        ", ".join(f"{html.escape(k)} ∈ [{lo:g}, {hi:g}]" for k, (lo, hi) in fam.ranges.items())
+        + f", {fam.n} values each"
+        if fam.sampled
+        else "explicit members"
+    )
+    checks = [c for c in cat.everything if c.verification is not None]
+    verified = ""
+    if checks:
+        lines = "".join(
+            f"<li>{c.name}: {html.escape(c.verification.summary())}</li>" for c in checks
+        )
+        verified = (
+            f"<p><b>Between the samples</b>: each candidate checked on a "
+            f"{checks[0].verification.samples}-plant sample of the ranges, 4 times finer, and "
+            f"every delay interval certified by the delay margin (a loop stable at delay L "
+            f"stays stable up to L + DM):</p><ul>{lines}</ul>"
+        )
+    return f"""<p><b>Plant family</b>: {len(fam)} plants ({spans}); one controller for all of
+them. J is the worst plant's, "meets" must hold for every plant, and the measured settling
+time is the slowest plant's. Nominal plant (drawn bold): G(s) = {_written(str(fam.nominal))}.</p>
+<details><summary>The {len(fam)} plants</summary><table><tbody>{rows}</tbody></table></details>
+{verified}"""
 
 
 def _meets_note(cat: Catalogue) -> str:
@@ -170,6 +212,7 @@ def _meets_note(cat: Catalogue) -> str:
 
 def _html(cat: Catalogue, svgs: dict[str, str], time_unit: TimeUnit, fit: Fit | None) -> str:
     best = cat.best
+    columns = _COLUMNS + (_FAMILY_COLUMNS if cat.family is not None else ())
     rows = []
     for c, rec in zip(cat.everything, cat.to_records(time_unit), strict=True):
         marks = {best.name: ' class="best"', "opt": ' class="opt"'}
@@ -179,12 +222,16 @@ def _html(cat: Catalogue, svgs: dict[str, str], time_unit: TimeUnit, fit: Fit | 
             "meets": ("✓" if c.meets else "✗") if cat.measured else "–",
             "Ti": rec[f"Ti_{time_unit}"],
         }
+        if cat.family is not None:
+            rec["verified_finer"] = {True: "✓", False: "✗ flagged", None: "–"}[
+                rec["verified_finer"]
+            ]
         cells = "".join(
             f"<td{' class=miss' if k == 'meets' and not c.meets else ''}>{_cell(rec[k], f)}</td>"
-            for k, _, f in _COLUMNS
+            for k, _, f in columns
         )
         rows.append(f"<tr{cls}>{cells}</tr>")
-    head = "".join(f"<th>{html.escape(h.format(unit=time_unit))}</th>" for _, h, _ in _COLUMNS)
+    head = "".join(f"<th>{html.escape(h.format(unit=time_unit))}</th>" for _, h, _ in columns)
     spec = (
         f"settling time T<sub>s</sub> = {cat.settling_time:.4g} → σ = {cat.sigma:.5g}"
         if cat.settling_time is not None
@@ -194,11 +241,16 @@ def _html(cat: Catalogue, svgs: dict[str, str], time_unit: TimeUnit, fit: Fit | 
         spec += f", overshoot ≤ {cat.overshoot:.4g} %"
     zeta = "" if cat.zeta is None else f", minimum damping ζ = {cat.zeta:.3g}"
     band = "∞ (Ms)" if math.isinf(cat.w1) else f"{cat.w1:.4g}"
-    plant = cat.plant
-    num, den = (" ".join(f"{c:.6g}" for c in p) for p in (plant.num, plant.den))
-    polynomial = f"({num}) / ({den})"
+    if cat.family is None:
+        plant = cat.plant
+        num, den = (" ".join(f"{c:.6g}" for c in p) for p in (plant.num, plant.den))
+        described = f"""<p><b>Plant</b>: G(s) = {_written(str(plant))}
+(dead time treated exactly; coefficients, highest power first:
+{html.escape(f"({num}) / ({den})")})."""
+    else:
+        described = _family_html(cat, cat.family) + "<p>Dead times are treated exactly."
     bti = best.pi.ti(time_unit)
-    ts = best.reference.settling_time
+    ts = best.settling_time
     verdict = f"Its measured settling time is {ts:.4g}" + (
         f" against the target {cat.settling_time:.4g}." if cat.settling_time is not None else "."
     )
@@ -210,6 +262,7 @@ def _html(cat: Catalogue, svgs: dict[str, str], time_unit: TimeUnit, fit: Fit | 
     figures = "".join(
         f'<figure id="{name}">{svgs[name]}<figcaption>{html.escape(caption)}</figcaption></figure>'
         for name, _, caption in FIGURES
+        if name in svgs
     )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
@@ -229,9 +282,7 @@ figcaption {{ color: #555; font-size: 0.9em; }}
 </style></head><body>
 <h1>Robust PI design</h1>
 {"" if fit is None else _fit_html(fit, svgs["fit"])}
-<p><b>Plant</b>: G(s) = {_written(str(plant))}
-(dead time treated exactly; coefficients, highest power first:
-{html.escape(polynomial)}). Times are in the model's time unit, taken as seconds;
+{described} Times are in the model's time unit, taken as seconds;
 Ti is given in {"minutes" if time_unit == "min" else "seconds"}.</p>
 <p><b>Specification</b>: {spec}{zeta}. Rule: {html.escape(cat.rule)}.</p>
 <p><b>Criterion</b>: J = sup |S(jω)| over 0 &lt; ω ≤ {band}.
@@ -267,6 +318,8 @@ def write_report(
         written.update(write_fit(fit, out))
         svgs["fit"] = _svg_inline(out / "fit.svg", "fit")
     for name, draw, _ in FIGURES:
+        if name == "tradeoff" and cat.family is not None:
+            continue  # a family has no measured map to draw the trade-off from
         _save(draw(cat), out, name, written)
         svgs[name] = _svg_inline(out / f"{name}.svg", name)
     for name, text in (

@@ -28,13 +28,25 @@ from .region import _check_spec, contains
 from .responses import step_response
 from .roots import abscissa
 
-__all__ = ["Verification", "DelayInterval", "verify", "member_check", "J_TOLERANCE", "FACTOR"]
+__all__ = [
+    "Verification",
+    "DelayInterval",
+    "verify",
+    "member_check",
+    "J_TOLERANCE",
+    "FACTOR",
+    "EDGE",
+]
 
 #: A controller whose worst J on the finer sample exceeds the design
 #: sample's by more than this fraction is flagged.
 J_TOLERANCE = 0.01
 #: How much finer the verification samples the ranges.
 FACTOR = 4
+#: A root this far right of ``-sigma`` (relative to sigma, or to 1e-3 for
+#: sigma = 0) still counts as on the edge: candidates placed on the boundary
+#: have a root exactly there, to rounding.
+EDGE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -80,7 +92,8 @@ class Verification:
         attains it and ``worst_params`` gives its parameters.
     outside : tuple of str
         Members of the finer sample for which a closed-loop root lies right
-        of ``-sigma``.
+        of ``-sigma`` (by more than :data:`EDGE`; a root on the edge, as a
+        boundary candidate has, counts as inside).
     delays : tuple of DelayInterval
         Every delay interval of the finer sample (members differing only in
         delay), certified for stability (sigma = 0) by the delay margin.
@@ -212,7 +225,12 @@ def verify(
     coarse_j = float(sensitivity_peak(family, kp, ki, w1=w1).J)
     peak = sensitivity_peak(fine, kp, ki, w1=w1)
     k = int(peak.member)
-    inside = [bool(contains(p, kp, ki, sigma=sigma, zeta=zeta)) for p in fine]
+    if zeta is None:
+        # NaN (uncertified) fails the comparison: counted outside.
+        edge = -sigma + EDGE * max(sigma, 1e-3)
+        inside = [bool(abscissa(p, kp, ki) <= edge) for p in fine]
+    else:
+        inside = [bool(contains(p, kp, ki, sigma=sigma, zeta=zeta)) for p in fine]
     return Verification(
         kp=kp,
         ki=ki,
