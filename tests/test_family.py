@@ -22,6 +22,8 @@ from hinfpi.errors import ArgumentError, SamplingWarning
 CSTR = hinfpi.examples.cstr()
 # Gain ±15 % and dead time 4–6 s: 9 members.
 FAM = Family.vary(CSTR, k=(0.85, 1.15), delay=(4.0, 6.0), n=3)
+# Its corners: 4 members, for the slower designs.
+FAM4 = Family.vary(CSTR, k=(0.85, 1.15), delay=(4.0, 6.0), n=2)
 SIGMA = math.log(50) / 120
 
 
@@ -178,7 +180,7 @@ def _dense_worst_grid(fam: Family, sigma: float, box: tuple, n: int) -> float:
 
 
 def test_optimize_is_no_worse_than_a_dense_grid_and_stable_for_all():
-    fam = Family.vary(CSTR, k=(0.85, 1.15), delay=(4.0, 6.0), n=2)
+    fam = FAM4
     opt = hinfpi.optimize(fam, sigma=SIGMA)
     b = hinfpi.region(fam, SIGMA).bounds
     grid_best = _dense_worst_grid(fam, SIGMA, b, 25)
@@ -191,12 +193,12 @@ def test_optimize_is_no_worse_than_a_dense_grid_and_stable_for_all():
 
 
 def test_measured_optimize_settles_for_every_member():
-    opt = hinfpi.optimize(FAM, settling_time=120)
+    opt = hinfpi.optimize(FAM4, settling_time=120)
     assert max(r["settling_time"] for r in opt.certificate["members"]) <= 120
     assert opt.settling_time == max(r["settling_time"] for r in opt.certificate["members"])
     # Independently: each member's Padé loop simulated by python-control.
     t = np.linspace(0, 600, 6001)
-    for p in FAM:
+    for p in FAM4:
         pn, pd = control.pade(p.delay, 12)
         loop = control.tf([opt.kp, opt.ki], [1, 0]) * control.tf(p.num, p.den) * control.tf(pn, pd)
         y = control.step_response(control.feedback(loop, 1), t).outputs
@@ -246,16 +248,80 @@ def test_optimize_warns_when_the_finer_sample_fails():
     assert opt.certificate["verification"]["flagged"]
 
 
+# Catalogue, report, command line ---------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cat4():
+    return hinfpi.catalogue(FAM4, sigma=SIGMA, n=3)
+
+
+def test_catalogue_places_on_the_robust_boundary_and_takes_the_worst(cat4):
+    assert cat4.family is FAM4 and len(cat4.candidates) == 3
+    for c in cat4.everything:
+        each = [float(hinfpi.sensitivity_peak(p, c.kp, c.ki)[0]) for p in FAM4]
+        assert c.J == max(each) and c.worst == FAM4.names[int(np.argmax(each))]
+        assert c.nominal_J == float(hinfpi.sensitivity_peak(CSTR, c.kp, c.ki)[0])
+        assert len(c.members) == len(c.member_loads) == 4
+        assert c.settling_time == max(r.settling_time for r in c.members)
+        assert not c.verification.flagged and c.verification.samples == 25
+    for c in cat4.candidates:
+        a = [float(hinfpi.abscissa(p, c.kp, c.ki)) for p in FAM4]
+        # A root pair on -sigma + jω for one member, every other root left of it.
+        assert max(a) == pytest.approx(-SIGMA, abs=1e-6 * SIGMA + 1e-9)
+        assert c.s is not None and c.s.real == pytest.approx(-SIGMA)
+    assert (
+        cat4.to_dict()["family"]
+        and cat4.to_records()[0]["J_nominal"] == cat4.candidates[0].nominal_J
+    )
+
+
+def test_report_shows_the_family(cat4, tmp_path):
+    from hinfpi.report import write_report
+
+    files = write_report(cat4, tmp_path)
+    page = files["report.html"].read_text()
+    assert "Plant family" in page and "k=1.15, delay=6" in page and "J nominal" in page
+    assert "tradeoff.png" not in {p.name for p in files.values()}
+    for name in ("region", "reference", "disturbance", "criterion", "bode"):
+        assert files[f"{name}.png"].stat().st_size > 10_000
+
+
+def test_cli_designs_for_a_varied_plant_and_a_family_file(tmp_path, capsys):
+    from hinfpi.cli import main
+
+    out = tmp_path / "vary"
+    args = ["design", "--example", "cstr", "--vary", "k=0.85:1.15", "--vary", "delay=4:6"]
+    assert main([*args, "--n-vary", "2", "--sigma", "0.0326", "--n", "2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("family  4 plants") and "finer   C1: worst of 25 sampled plants" in text
+    assert '"family": true' in (out / "catalogue.json").read_text()
+    csv = tmp_path / "plants.csv"
+    csv.write_text("name,num,den,delay\nlow,1.1,84.347 19.756 1,4\nhigh,1.5,84.347 19.756 1,6\n")
+    assert (
+        main(["design", "--family", str(csv), "--sigma", "0.03", "--n", "2", "--out", str(out)])
+        == 0
+    )
+    assert "family  2 plants (low, high)" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exc:
+        main(["design", "--family", str(csv), "--vary", "k=1:2", "--out", str(out)])
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit):
+        main(["design", "--example", "cstr", "--vary", "gain=1:2", "--out", str(out)])
+    assert "cannot vary 'gain'" in capsys.readouterr().err
+
+
 # Batches -------------------------------------------------------------------
 
 
-def test_process_pool_and_dask_give_the_serial_answer():
-    fam = Family.vary(CSTR, k=(0.85, 1.15), delay=(4.0, 6.0), n=2)
-    serial = hinfpi.optimize(fam, sigma=SIGMA)
+def test_process_pool_and_dask_give_the_serial_answer(cat4):
+    kw = {"sigma": SIGMA, "n": 3}
+    serial = cat4.to_records()
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(1, mp_context=ctx) as pool:
-        pooled = pool.submit(hinfpi.optimize, fam, sigma=SIGMA).result()
-    assert pooled.to_dict() == serial.to_dict()
+        (pooled,) = hinfpi.design_many([FAM4], executor=pool, **kw)
+    # The records hold every candidate's figures and "opt", the optimum.
+    assert pooled.to_records() == serial and pooled.plant == FAM4
     distributed = pytest.importorskip("distributed")
     with (
         distributed.LocalCluster(
@@ -263,5 +329,5 @@ def test_process_pool_and_dask_give_the_serial_answer():
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
-        dasked = client.submit(hinfpi.optimize, fam, sigma=SIGMA).result()
-    assert dasked.to_dict() == serial.to_dict()
+        (dasked,) = hinfpi.design_many([FAM4], executor=client.get_executor(), **kw)
+    assert dasked.to_records() == serial

@@ -16,6 +16,7 @@ from typing import Any
 from .catalogue import Catalogue, catalogue
 from .controller import TimeUnit
 from .errors import ArgumentError, ArgumentTypeError, HinfpiError
+from .family import Family
 from .plant import Plant
 
 __all__ = ["design_many", "read_plants", "summary", "file_names"]
@@ -25,13 +26,15 @@ MAX_STEM = 100
 
 
 def design_many(
-    plants: Iterable[Plant], *, executor: Executor | None = None, **kwargs: Any
+    plants: Iterable[Plant | Family], *, executor: Executor | None = None, **kwargs: Any
 ) -> list[Catalogue]:
     """:func:`hinfpi.catalogue` for each plant, in order.
 
     Parameters
     ----------
-    plants : iterable of Plant
+    plants : iterable of Plant or Family
+        A :class:`~hinfpi.Family` is one design (one controller for all its
+        members), and travels to the executor whole.
     executor : concurrent.futures.Executor, optional
         Where to run the designs: a ``ProcessPoolExecutor`` (prefer the
         "spawn" or "forkserver" start method: the Rust core's thread pool
@@ -44,8 +47,10 @@ def design_many(
     """
     plants = list(plants)
     for k, p in enumerate(plants):
-        if not isinstance(p, Plant):
-            raise ArgumentTypeError(f"plants[{k}]: must be a hinfpi.Plant, got {type(p).__name__}")
+        if not isinstance(p, (Plant, Family)):
+            raise ArgumentTypeError(
+                f"plants[{k}]: must be a hinfpi.Plant or Family, got {type(p).__name__}"
+            )
     if executor is not None and not isinstance(executor, Executor):
         raise ArgumentTypeError(
             f"executor: must be a concurrent.futures.Executor, got {type(executor).__name__}"
@@ -164,7 +169,7 @@ def summary(
                 "Kc": best.pi.Kc,
                 f"Ti_{time_unit}": ti if math.isfinite(ti) else None,
                 "J": best.J,
-                "settling_time": best.reference.settling_time,
+                "settling_time": best.settling_time,
                 "opt_kp": None if opt is None else opt.kp,
                 "opt_ki": None if opt is None else opt.ki,
                 "opt_J": None if opt is None else opt.J,

@@ -1,7 +1,8 @@
 """Command line.
 
 ``hinfpi design`` runs the seed's procedure on a plant (given, or identified
-from step-test data) and writes the report; ``hinfpi identify`` fits a model to
+from step-test data) or a family of plants (``--family``, ``--vary``) and
+writes the report; ``hinfpi identify`` fits a model to
 step-test data; ``hinfpi region`` prints the admissible region and the fastest
 reachable decay.
 """
@@ -27,6 +28,7 @@ from .controller import TIME_UNITS
 from .criterion import _check_w1
 from .delays import DelayModel, Kautz, Laguerre, Pade, PadeCascade
 from .errors import ArgumentError, HinfpiError
+from .family import VARY, Family, members
 from .identify import MODELS, Fit, identify
 from .plant import Plant
 from .region import region
@@ -50,6 +52,16 @@ def _floats(text: str) -> list[float]:
         return [float(v) for v in text.replace(",", " ").split()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a list of numbers: {text!r}") from None
+
+
+def _vary(text: str) -> tuple[str, tuple[float, float]]:
+    """``NAME=LO:HI`` as (NAME, (LO, HI))."""
+    name, _, span = text.partition("=")
+    lo, _, hi = span.partition(":")
+    try:
+        return name.strip(), (float(lo), float(hi))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: use NAME=LO:HI, e.g. k=0.85:1.15") from None
 
 
 def _delay_model(text: str) -> DelayModel | None:
@@ -79,7 +91,9 @@ def _add_columns(p: argparse.ArgumentParser) -> None:
     p.add_argument("--output", default="y", metavar="COLUMN", help="output column (default y)")
 
 
-def _add_plant(p: argparse.ArgumentParser, *, step_data: bool = False) -> None:
+def _add_plant(
+    p: argparse.ArgumentParser, *, step_data: bool = False, family: bool = False
+) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--example", choices=sorted(_EXAMPLES), help="a plant from the literature")
     src.add_argument("--num", type=_floats, help="numerator coefficients, highest power first")
@@ -90,6 +104,29 @@ def _add_plant(p: argparse.ArgumentParser, *, step_data: bool = False) -> None:
             help="identify the plant from step-test data (columns by --time, --input, --output)",
         )
         _add_columns(p)
+    if family:
+        src.add_argument(
+            "--family",
+            metavar="FILE",
+            help="one controller for every plant of FILE (CSV name,num,den,delay or JSON, as "
+            "for hinfpi batch); the first is the nominal",
+        )
+        p.add_argument(
+            "--vary",
+            type=_vary,
+            action="append",
+            metavar="NAME=LO:HI",
+            help=f"one controller for the plant with a parameter over a range ({VARY}: k "
+            "scales the gain, delay sets the dead time, tau scales every time constant, "
+            "T1, T2 set the lags, largest first); repeat for several",
+        )
+        p.add_argument(
+            "--n-vary",
+            type=int,
+            default=5,
+            metavar="N",
+            help="values per --vary range (default 5; N**ranges plants)",
+        )
     p.add_argument("--den", type=_floats, help="denominator coefficients (with --num)")
     p.add_argument("--delay", type=float, default=0.0, help="dead time (with --num)")
     spec = p.add_mutually_exclusive_group()
@@ -137,10 +174,13 @@ def _parser() -> argparse.ArgumentParser:
         "  hinfpi design --step-data bump.csv --model sopdt --settling-time 60 --out bump-report\n"
         "  hinfpi design --num 1 --den 10,1 --delay 2 --sigma 0.05 --placement interior\n"
         "  hinfpi design --example cstr --settling-time 90 --delay-model pade-cascade:2 "
-        "--zeta 0.5",
+        "--zeta 0.5\n"
+        "  hinfpi design --example cstr --vary k=0.85:1.15 --vary delay=4:6 --n-vary 3 "
+        "--settling-time 120\n"
+        "  hinfpi design --family plants.csv --settling-time 120",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    _add_plant(d, step_data=True)
+    _add_plant(d, step_data=True, family=True)
     d.add_argument(
         "--overshoot",
         type=float,
@@ -299,6 +339,31 @@ def _plant(
     return plant if args.delay_model is None else plant.approximate(args.delay_model)
 
 
+def _target(
+    parser: argparse.ArgumentParser, args: argparse.Namespace, fit: Fit | None
+) -> Plant | Family:
+    """The plant, or the family of --family or --vary."""
+    if args.family or args.vary:
+        if args.delay_model is not None:
+            parser.error("--delay-model: not with --family or --vary (give the members' models)")
+    if args.family:
+        from .batch import read_plants
+
+        if args.vary:
+            parser.error("--vary: not with --family (vary a single plant)")
+        named = read_plants(args.family)
+        return Family([p for _, p in named], names=[name for name, _ in named])
+    plant = _plant(parser, args, fit)
+    if not args.vary:
+        return plant
+    ranges = dict(args.vary)
+    if len(ranges) != len(args.vary):
+        parser.error("--vary: each parameter once")
+    if args.n_vary < 2:
+        parser.error(f"--n-vary: must be >= 2, got {args.n_vary}")
+    return Family.vary(plant, n=args.n_vary, **ranges)
+
+
 def _sigma(args: argparse.Namespace, plant: Plant) -> float:
     """sigma from --settling-time or --sigma (0 with neither), checked for
     `plant` before any computation: finite, >= 0 and within the plant's bound
@@ -340,9 +405,10 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.overshoot is not None and not args.overshoot >= 0:
         parser.error(f"--overshoot: must be >= 0 (%), got {args.overshoot}")
     fit = _fit(args.step_data, args) if args.step_data else None
-    plant = _plant(parser, args, fit)
-    _sigma(args, plant)
-    _check_w1(args.w1, plant)
+    plant = _target(parser, args, fit)
+    for p in members(plant):
+        _sigma(args, p)
+        _check_w1(args.w1, p)
     out = _out(parser, args.out)
     bars: list[tqdm] = []
 
@@ -368,7 +434,7 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     files = write_report(cat, out, unit, fit=fit)
     if fit is not None:
         _print_fit(fit, args.step_data)
-    print(f"plant   {plant}")
+    print(f"{'family' if cat.family else 'plant':<8}{plant}")
     rule = cat.rule.split(":")[0]
     print(f"spec    sigma = {cat.sigma:.5g} ({rule})")
     measured = cat.measured
@@ -395,6 +461,11 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             print("        none meets it: best is the least J of all")
     if cat.optimum_note:
         print(f"opt     {cat.optimum_note}")
+    if cat.family is not None:
+        print("        J is the worst plant's; Ts the slowest plant's")
+        for c in cat.everything:
+            if c.verification is not None:
+                print(f"finer   {c.name}: {c.verification.summary()}")
     print(
         f"best    {best.name}: kp = {best.kp:.6g}, ki = {best.ki:.6g} (Kc = {best.kp:.6g}, "
         f"Ti = {best.pi.ti(unit):.5g} {unit}), J = {best.J:.6g}"

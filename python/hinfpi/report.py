@@ -182,9 +182,9 @@ def _family_html(cat: Catalogue, fam: Family) -> str:
             f"<li>{c.name}: {html.escape(c.verification.summary())}</li>" for c in checks
         )
         verified = (
-            f"<p><b>Between the samples</b>: each candidate checked on a "
-            f"{checks[0].verification.samples}-plant sample of the ranges, 4 times finer, and "
-            f"every delay interval certified by the delay margin (a loop stable at delay L "
+            f"<p><b>Between the samples</b>: each candidate checked on "
+            f"{checks[0].verification.samples} plants sampling the ranges 4 times more finely, "
+            f"and every delay interval certified by the delay margin (a loop stable at delay L "
             f"stays stable up to L + DM):</p><ul>{lines}</ul>"
         )
     return f"""<p><b>Plant family</b>: {len(fam)} plants ({spans}); one controller for all of
