@@ -1,7 +1,9 @@
 """Regenerate the README's pictures: the CSTR report as Chromium renders it,
-and one frame of the explorer (Agg, with a controller clicked).
+one frame of the explorer (Agg, with a controller clicked), and the figures
+of the CSTR family's report (gain ±15 %, dead time 4–6 s).
 
-    python docs/screenshots.py            # writes docs/report.png, docs/explorer.png
+    python docs/screenshots.py            # all of them
+    python docs/screenshots.py family     # docs/family-*.png only
 
 Needs Chromium on PATH (Debian's ``chromium``) for the report.
 """
@@ -53,7 +55,39 @@ def explorer(out: Path) -> None:
     ex.fig.savefig(out, dpi=90)
 
 
+#: The family report's figures the README shows.
+FAMILY_FIGURES = ("region", "reference", "criterion")
+
+
+def family(out: Path) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        main(
+            [
+                "design",
+                "--example",
+                "cstr",
+                "--vary",
+                "k=0.85:1.15",
+                "--vary",
+                "delay=4:6",
+                "--n-vary",
+                "3",
+                "--settling-time",
+                "90",
+                "--out",
+                tmp,
+            ]
+        )
+        for name in FAMILY_FIGURES:
+            shutil.copyfile(Path(tmp) / f"{name}.png", out / f"family-{name}.png")
+
+
 if __name__ == "__main__":
-    report(HERE / "report.png")
-    explorer(HERE / "explorer.png")
-    print("wrote", HERE / "report.png", HERE / "explorer.png")
+    jobs = {
+        "report": lambda: report(HERE / "report.png"),
+        "explorer": lambda: explorer(HERE / "explorer.png"),
+        "family": lambda: family(HERE),
+    }
+    for name in sys.argv[1:] or jobs:
+        jobs[name]()
+        print("wrote", name)

@@ -159,7 +159,8 @@ def plot_region(cat: Catalogue, ax: Any = None) -> Any:
         ax.plot([], [], "x", color="tab:red", ms=9, mew=2, label="misses the measured spec")
     label_plane(ax, reg.window)
     ax.axhline(0, color="grey", lw=0.6)
-    ax.set_title(f"Parameter plane: every root in Re s < -σ ({_spec(cat)})")
+    every = "every root" if fam is None else "every root of every plant"
+    ax.set_title(f"Parameter plane: {every} in Re s < -σ ({_spec(cat)})")
     ax.legend(loc="best", fontsize=8)
     return fig
 
