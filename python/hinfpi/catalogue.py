@@ -143,6 +143,19 @@ def specification(
     )
 
 
+def joint_specification(
+    plants: Sequence[Plant], settling_time: Any, sigma: Any, *, design: bool = False
+) -> tuple[float, float | None, str]:
+    """:func:`specification` for every member of a family (each is checked);
+    the least sigma. Only the default decay of a design differs between
+    members: it is then the slowest member's margin."""
+    specs = [specification(p, settling_time, sigma, design=design) for p in plants]
+    sig, target, rule = min(specs, key=lambda s: s[0])
+    if len(plants) > 1 and len({s[0] for s in specs}) > 1:
+        rule += ", of the slowest plant"
+    return sig, target, rule
+
+
 @dataclass(frozen=True, eq=False)
 class Candidate:
     """One controller of the catalogue and everything measured on it.
@@ -612,10 +625,7 @@ def catalogue(
         raise ArgumentTypeError(
             f"progress: must be callable as progress(done, total), got {type(progress).__name__}"
         )
-    # A family's decay by default: that of its slowest member's margin.
-    sig, target, rule = min(
-        (specification(p, settling_time, sigma, design=True) for p in plants), key=lambda s: s[0]
-    )
+    sig, target, rule = joint_specification(plants, settling_time, sigma, design=True)
     if overshoot is not None:
         overshoot = real_number(overshoot, "overshoot", minimum=0.0)
     for p in plants:

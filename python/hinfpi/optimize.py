@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from ._arrays import integer, real_number
 from ._json import dumps
-from .catalogue import specification
+from .catalogue import joint_specification, specification
 from .constrained import Spec, measured_optimum
 from .criterion import _check_w1, _plant_frequencies, frequency_grid, sensitivity_peak
 from .errors import ArgumentError, SamplingWarning, UncertifiedWarning
@@ -188,10 +188,7 @@ def optimize(
         if sig > 0:
             rule += f", and sigma = {sig:g} given directly"
     else:
-        # A family's decay by default: that of its slowest member's margin.
-        sig, _, rule = min(
-            (specification(p, None, sigma, design=True) for p in plants), key=lambda s: s[0]
-        )
+        sig, _, rule = joint_specification(plants, None, sigma, design=True)
     sig, zeta = _check_spec(sig, zeta)
     for p in plants:
         w1 = _check_w1(w1, p)
