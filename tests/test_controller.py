@@ -28,6 +28,11 @@ def test_hand_values():
     assert PI(0.2546, 0.02103).Ti == pytest.approx(12.1065, abs=1e-4)
 
 
+def test_numpy_numbers_are_numbers():
+    assert PI.ideal(np.int64(2), np.int64(10)).ki == pytest.approx(0.2)
+    assert PI.ideal(2.0, np.float32(10.0)).ki == pytest.approx(0.2)
+
+
 def test_p_and_pure_integral_controllers():
     p = PI(1.5, 0.0)
     assert p.Ti == math.inf and p.reset_rate() == 0.0
@@ -63,6 +68,10 @@ def test_round_trips(kc, ti, unit):
         (lambda: PI.from_band(50.0, -1.0), ArgumentError, "reset_rate"),
         (lambda: PI(True, 1.0), ArgumentTypeError, "kp"),
         (lambda: PI(1.0, math.inf), ArgumentError, "ki"),
+        (lambda: PI.ideal(2.0, 1e-320), ArgumentError, "Ti"),
+        (lambda: PI.from_band(1e-320, 1.0), ArgumentError, "PB"),
+        (lambda: PI.ideal(2.0, 10.0, time_unit=["s"]), ArgumentError, "time_unit"),
+        (lambda: PI(1.0, 1.0).ti("h"), ArgumentError, "time_unit"),
     ],
 )
 def test_bad_settings_are_named(build, exc, word):

@@ -183,3 +183,27 @@ def test_clicked_controller_table(ex):
         assert ex.info[k] == pytest.approx(v, rel=1e-9), k
     texts = [c.get_text().get_text() for c in ex.ax_table.tables[0].get_celld().values()]
     assert "Ti [s]" in texts and f"{kp / ki:.4g}" in texts
+
+
+def test_what_was_asked_for_is_shown_or_said(tmp_path):
+    # Found by a hostile test: Ts = 30 opened at 58.8 without a word, and
+    # Ts = 2000 left the Ts slider at its end while sigma used 2000.
+    import math
+
+    import matplotlib.pyplot as plt
+
+    plant = hinfpi.examples.cstr()
+    with pytest.warns(UserWarning, match="sigma"):
+        fast = hinfpi.explore(plant, settling_time=30, grid=20, out=tmp_path, show=False)
+    reach = hinfpi.max_decay(plant).sigma
+    assert fast.sigma == pytest.approx(0.98 * reach)
+    slow = hinfpi.explore(plant, settling_time=2000, grid=20, out=tmp_path, show=False)
+    assert slow.sigma == pytest.approx(math.log(50) / 2000)
+    assert slow.ts_slider.val == pytest.approx(2000)
+    # An unstable pick: its simulated figures are not shown as numbers.
+    assert hinfpi.abscissa(plant, 3.0, 0.5) > 0
+    slow.select(3.0, 0.5)
+    texts = [c.get_text().get_text() for c in slow.ax_table.tables[0].get_celld().values()]
+    assert texts.count("unstable") == 3 and math.isnan(slow.info["Ts meas"])
+    for e in (fast, slow):
+        plt.close(e.fig)

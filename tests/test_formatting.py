@@ -26,6 +26,12 @@ from hinfpi.formatting import format_polynomial
         (Plant([2.0], [10.0, -1.0], 1.0), "2 e^{-1 s} / (10 s - 1)"),
         (Plant([-2.0], [5.0, 1.0], 3.0), "-2 e^{-3 s} / (5 s + 1)"),
         (Plant([3.0, 0.0], [1.0, 3.0, 2.0]), "1.5 s / ((s + 1)(0.5 s + 1))"),
+        # Found by a hostile test: written as three quadratics, in polynomial
+        # form, and with a "- 0 s" term.
+        (Plant([1.0], np.poly([-1.0] * 6)), "1 / (s + 1)^6"),
+        (Plant([1.0], np.polymul([2000, 1], [1500, 1])), "1 / ((2000 s + 1)(1500 s + 1))"),
+        (Plant([1.0], [1.0, 0.0, 1.0]), "1 / (s^2 + 1)"),
+        (Plant([1.0], np.poly([-1e-3] * 3)), "1e+09 / (1000 s + 1)^3"),
     ],
     ids=[
         "cstr",
@@ -38,6 +44,10 @@ from hinfpi.formatting import format_polynomial
         "unstable",
         "negative-gain",
         "zero-at-origin",
+        "sixfold",
+        "slow",
+        "undamped",
+        "slow-triple",
     ],
 )
 def test_hand_written(plant, text):

@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import numpy as np
+
 from ._arrays import real_number
 from .errors import ArgumentError, ArgumentTypeError
 
@@ -29,7 +31,7 @@ TimeUnit = Literal["s", "min"]
 
 
 def _unit(time_unit: Any) -> float:
-    if time_unit not in TIME_UNITS:
+    if not isinstance(time_unit, str) or time_unit not in TIME_UNITS:
         raise ArgumentError(f"time_unit: must be one of {sorted(TIME_UNITS)}, got {time_unit!r}")
     return TIME_UNITS[time_unit]
 
@@ -61,12 +63,15 @@ class PI:
     def ideal(cls, Kc: float, Ti: float, *, time_unit: TimeUnit = "s") -> PI:
         """From the ideal (ISA) form ``Kc (1 + 1/(Ti s))``; ``Ti = inf`` is a P controller."""
         Kc, scale = real_number(Kc, "Kc"), _unit(time_unit)
-        if isinstance(Ti, bool) or not isinstance(Ti, (int, float)):
+        if isinstance(Ti, (bool, np.bool_)) or not isinstance(Ti, (int, float, np.number)):
             raise ArgumentTypeError(f"Ti: must be a real number, got {type(Ti).__name__}")
-        Ti = float(Ti)
+        Ti = float(Ti)  # inf is allowed: a P controller
         if not Ti > 0:
             raise ArgumentError(f"Ti: must be > 0 (inf for a P controller), got {Ti}")
-        return cls(Kc, 0.0 if math.isinf(Ti) else Kc / (Ti * scale))
+        ki = 0.0 if math.isinf(Ti) else Kc / (Ti * scale)
+        if not math.isfinite(ki):
+            raise ArgumentError(f"Ti: {Ti:g} is too small, ki = Kc/Ti overflows")
+        return cls(Kc, ki)
 
     @classmethod
     def from_band(cls, PB: float, reset_rate: float, *, time_unit: TimeUnit = "s") -> PI:
@@ -77,6 +82,8 @@ class PI:
             raise ArgumentError("PB: must be nonzero (Kc = 100/PB)")
         rate = real_number(reset_rate, "reset_rate", minimum=0.0)
         Kc = 100.0 / PB
+        if not math.isfinite(Kc * rate):
+            raise ArgumentError(f"PB: {PB:g} % is too small, Kc = 100/PB overflows")
         return cls(Kc, Kc * rate / _unit(time_unit))
 
     @property

@@ -20,6 +20,7 @@ is tested) headless on the Agg backend with synthetic events.
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +37,7 @@ from .plant import Plant
 from .plots import label_plane, mark_best
 from .region import _check_plant, region
 from .responses import step_response
-from .roots import max_decay
+from .roots import abscissa, max_decay
 from .sweep import sweep
 from .timesweep import time_sweep
 
@@ -96,14 +97,22 @@ class Explorer:
         self.ax_slider = self.fig.add_axes((0.06, 0.03, 0.36, 0.02))
         self.ax_ts = self.fig.add_axes((0.06, 0.005, 0.36, 0.02))
         top = 0.98 * reach
+        if sigma > top:
+            warnings.warn(
+                f"sigma: {sigma:.4g} (Ts = {SETTLE / sigma:.4g}) is beyond what the explorer "
+                f"shows, 98 % of the fastest decay any PI reaches ({reach:.4g}); it opens at "
+                f"sigma = {top:.4g} (Ts = {SETTLE / top:.4g})",
+                stacklevel=3,
+            )
         self.slider = Slider(self.ax_slider, "σ", 0.0, top, valinit=min(sigma, top))
         ts_min = SETTLE / top
+        ts_max = max(20.0 * ts_min, 1.5 * SETTLE / sigma if sigma > 0 else 0.0)
         self.ts_slider = Slider(
             self.ax_ts,
             "Ts",
             ts_min,
-            20.0 * ts_min,
-            valinit=min(max(SETTLE / max(self.slider.val, 1e-300), ts_min), 20.0 * ts_min),
+            ts_max,
+            valinit=SETTLE / self.slider.val if self.slider.val > 0 else ts_max,
         )
         self.slider.on_changed(self.set_sigma)
         self.ts_slider.on_changed(self.set_settling_time)
@@ -149,8 +158,7 @@ class Explorer:
 
     def set_sigma(self, sigma: float) -> None:
         """Recompute the region for σ, frame it, and redraw the plane."""
-        if sigma > 0:
-            self._move(self.ts_slider, SETTLE / sigma)
+        self._move(self.ts_slider, SETTLE / sigma if sigma > 0 else self.ts_slider.valmax)
         self.region = region(self.plant, sigma, zeta=self.zeta)
         self._reframe()
 
@@ -281,6 +289,12 @@ class Explorer:
     def _table(self, kp: float, ki: float) -> None:
         """The clicked controller's settings and figures, as a small table."""
         pi, m, unit = PI(kp, ki), self.margins, self.time_unit
+        stable = bool(abscissa(self.plant, kp, ki) < 0)
+        measured = {
+            "Ts meas": self.reference.settling_time,
+            "overshoot %": self.reference.overshoot,
+            "load IAE": self.load.iae,
+        }
         self.info = {
             "kp": pi.kp,
             "ki": pi.ki,
@@ -291,11 +305,13 @@ class Explorer:
             "GM": m.gain_margin,
             "PM [°]": m.phase_margin,
             "DM": m.delay_margin,
-            "Ts meas": self.reference.settling_time,
-            "overshoot %": self.reference.overshoot,
-            "load IAE": self.load.iae,
+            # An unstable loop's simulated figures are only how fast it diverges.
+            **(measured if stable else dict.fromkeys(measured, math.nan)),
         }
-        items = [(k, f"{v:.4g}") for k, v in self.info.items()]
+        items = [
+            (k, "unstable" if k in measured and not stable else f"{v:.4g}")
+            for k, v in self.info.items()
+        ]
         rows = [sum(items[i : i + 3], ()) for i in range(0, len(items), 3)]
         ax = self.ax_table
         ax.clear()

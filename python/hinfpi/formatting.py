@@ -9,7 +9,7 @@ and time-constant factors, as in Skogestad & Postlethwaite:
 * a root at the origin gives ``s`` (``1/s`` for an integrator);
 * repeated factors get a power: ``(s + 1)^4``.
 
-When the factors do not rebuild the polynomial to a relative 1e-6 (roots of
+When the factors do not rebuild the polynomial to a relative 1e-9 (roots of
 a badly conditioned polynomial), the polynomial is written out instead.
 """
 
@@ -27,10 +27,15 @@ __all__ = ["format_plant", "format_polynomial"]
 
 #: Significant digits of every number written.
 DIGITS = 5
-#: Roots closer than this (relative) are one repeated root.
-CLUSTER = 1e-3
+#: Roots closer than these (relative) are tried as one repeated root, the
+#: widest first: a root of multiplicity m is perturbed by about eps^(1/m)
+#: (2e-3 for m = 6), and a grouping is kept only if it rebuilds the
+#: polynomial, which a grouping of distinct roots does not.
+CLUSTERS = (3e-2, 1e-2, 3e-3, 1e-3, 1e-4, 1e-6, 0.0)
+#: A complex pair with a damping ratio below this is written undamped.
+UNDAMPED = 1e-9
 #: Relative error allowed when the factors rebuild the polynomial.
-REBUILD = 1e-6
+REBUILD = 1e-9
 
 
 def _num(x: float) -> str:
@@ -68,14 +73,14 @@ def format_polynomial(coefs: NDArray[np.float64]) -> str:
     return out
 
 
-def _clusters(roots: NDArray[np.complex128]) -> list[tuple[complex, int]]:
-    """Roots grouped into (mean, multiplicity); the mean of a cluster is
-    accurate where each perturbed multiple root is not."""
-    left = sorted(roots, key=lambda r: (abs(r), r.real, abs(r.imag)))  # slowest first
+def _clusters(roots: NDArray[np.complex128], tol: float) -> list[tuple[complex, int]]:
+    """Roots grouped into (mean, multiplicity), slowest first; the mean of a
+    cluster is accurate where each perturbed multiple root is not."""
+    left = sorted(roots, key=lambda r: (abs(r), r.real, abs(r.imag)))
     out: list[tuple[complex, int]] = []
     while left:
         r = left.pop(0)
-        near = [x for x in left if abs(x - r) <= CLUSTER * max(1.0, abs(r))]
+        near = [x for x in left if abs(x - r) <= tol * abs(r)]
         for x in near:
             left.remove(x)
         out.append((complex(np.mean([r, *near])), 1 + len(near)))
@@ -83,20 +88,38 @@ def _clusters(roots: NDArray[np.complex128]) -> list[tuple[complex, int]]:
 
 
 def _factor(poly: NDArray[np.float64], zeros: bool) -> tuple[float, list[str], NDArray] | None:
-    """Split ``poly`` into a gain and time-constant factors.
+    """Split ``poly`` into a gain and time-constant factors, with the widest
+    grouping of near roots (:data:`CLUSTERS`) that rebuilds it.
 
-    Returns the gain, the factors' text and gain × factors (which the
-    caller compares with ``poly``), or None when the factors' degree is off.
-    ``zeros`` picks the right-half-plane convention of numerators.
+    Returns the gain, the factors' text and gain × factors, or None when no
+    grouping rebuilds ``poly`` to a relative :data:`REBUILD`. ``zeros``
+    picks the right-half-plane convention of numerators.
     """
     poly = np.asarray(poly, dtype=float)
     nz = np.flatnonzero(poly)
+    roots = np.roots(poly[: nz[-1] + 1])
+    # Compared in s = rho x, rho the roots' geometric mean modulus, so that
+    # every coefficient counts (those of (1000 s + 1)^3 span nine decades).
+    rho = abs(poly[nz[-1]] / poly[nz[0]]) ** (1.0 / max(nz[-1] - nz[0], 1))
+    weight = rho ** np.arange(len(poly) - 1, -1, -1, dtype=float)
+    for tol in CLUSTERS:
+        found = _grouped(poly, roots, tol, zeros)
+        if found is not None:
+            error = np.abs((found[2] - poly) * weight).max()
+            if error <= REBUILD * np.abs(poly * weight).max():
+                return found
+    return None
+
+
+def _grouped(
+    poly: NDArray[np.float64], roots: NDArray[np.complex128], tol: float, zeros: bool
+) -> tuple[float, list[str], NDArray] | None:
+    nz = np.flatnonzero(poly)
     origin = len(poly) - 1 - nz[-1]  # trailing zeros: roots at s = 0
-    core = poly[: len(poly) - origin]
     texts: list[str] = []
     rebuilt = np.array([1.0])
-    for r, m in _clusters(np.roots(core)):
-        if abs(r.imag) <= CLUSTER * abs(r):
+    for r, m in _clusters(roots, tol):
+        if abs(r.imag) <= 1e-3 * abs(r):
             T = 1.0 / abs(r.real)
             if r.real < 0:  # stable: (T s + 1)
                 f, text = np.array([T, 1.0]), f"({_coef(T, 's')} + 1)"
@@ -108,7 +131,14 @@ def _factor(poly: NDArray[np.float64], zeros: bool) -> tuple[float, list[str], N
             w2 = abs(r) ** 2
             a, b = 1.0 / w2, -2.0 * r.real / w2
             f = np.array([a, b, 1.0])
-            b_text = f" + {_coef(b, 's')}" if b > 0 else f" - {_coef(-b, 's')}"
+            zeta = b / (2.0 * np.sqrt(a))
+            b_text = (
+                ""
+                if abs(zeta) < UNDAMPED
+                else f" + {_coef(b, 's')}"
+                if b > 0
+                else f" - {_coef(-b, 's')}"
+            )
             text = f"({_coef(a, 's^2')}{b_text} + 1)"
         else:
             continue  # the conjugate of a pair already written
@@ -137,21 +167,16 @@ def format_plant(plant: Plant) -> str:
     ``1.308 e^{-4.896 s} / ((13.515 s + 1)(6.241 s + 1))``.
 
     Falls back to the polynomial form ``(num) / (den)`` when the factors do
-    not rebuild the polynomials to a relative 1e-6.
+    not rebuild the polynomials to a relative 1e-9.
     """
     delay = f"e^{{-{_num(plant.delay)} s}}" if plant.has_delay else ""
     num, den = _factor(plant.num, True), _factor(plant.den, False)
-    ok = all(
-        f is not None and np.abs(f[2] - p).max() <= REBUILD * np.abs(p).max()
-        for f, p in ((num, plant.num), (den, plant.den))
-    )
-    if not ok:
+    if num is None or den is None:
         top = format_polynomial(plant.num)
         top = f"({top})" if len(np.flatnonzero(plant.num)) > 1 else top
         top = f"{top} {delay}" if delay else top
         bottom = format_polynomial(plant.den)
         return f"{top} / ({bottom})" if len(np.flatnonzero(plant.den)) > 1 else f"{top} / {bottom}"
-    assert num is not None and den is not None
     gain, top_factors = num[0] / den[0], _product(num[1])
     rest = " ".join(x for x in (delay, top_factors) if x)
     if rest and np.isclose(abs(gain), 1.0, rtol=10.0**-DIGITS, atol=0.0):

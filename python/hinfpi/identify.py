@@ -375,7 +375,7 @@ def identify(
     """
     from scipy.optimize import least_squares
 
-    if model not in MODELS:
+    if not isinstance(model, str) or model not in MODELS:
         raise ArgumentError(f"model: must be one of {', '.join(map(repr, MODELS))}, got {model!r}")
     tt, uu, yy, fitted, skipped = _samples(t, u, y)
     if len(tt) == 0:
