@@ -176,7 +176,7 @@ def test_bode_plot(cstr_catalogue):
 
 
 def test_default_specification_gives_a_design_that_settles():
-    from hinfpi.catalogue import STABILITY_MARGIN
+    from hinfpi.specification import STABILITY_MARGIN
 
     plant = hinfpi.examples.cstr()
     cat = hinfpi.catalogue(plant, n=3)

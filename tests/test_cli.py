@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 import hinfpi
-from hinfpi.catalogue import STABILITY_MARGIN
+from hinfpi.specification import STABILITY_MARGIN
 from hinfpi.cli import main
 
 

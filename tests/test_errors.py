@@ -163,7 +163,7 @@ def test_bad_design_arguments_are_refused_up_front(call, exc, word, monkeypatch)
 
 
 def test_sigma_bound_follows_the_delay_and_the_plant_scale():
-    from hinfpi.catalogue import MAX_SIGMA_DELAY, MAX_SIGMA_SCALE, specification
+    from hinfpi.specification import MAX_SIGMA_DELAY, MAX_SIGMA_SCALE, specification
 
     fast = hinfpi.Plant([1.0], np.poly([-1.0, -50.0]))  # fastest scale 50
     for plant, limit in ((P, MAX_SIGMA_DELAY / P.delay), (fast, MAX_SIGMA_SCALE * 50.0)):

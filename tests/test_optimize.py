@@ -117,7 +117,7 @@ def test_stability_only_is_a_real_controller_not_zero():
     # At sigma = 0 the infimum of J over a stable plant's stability region is
     # J = 1 at kp = ki = 0, which leaves a root at s = 0; the design reads
     # "stability only" as a decay of STABILITY_MARGIN times the fastest reachable.
-    from hinfpi.catalogue import STABILITY_MARGIN
+    from hinfpi.specification import STABILITY_MARGIN
 
     plant, _ = PLANTS["lag"]
     margin = STABILITY_MARGIN * hinfpi.max_decay(plant).sigma

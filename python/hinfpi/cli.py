@@ -17,15 +17,9 @@ from pathlib import Path
 from typing import NoReturn
 
 from . import examples
-from .catalogue import (
-    MAX_CANDIDATES,
-    SETTLING_RULE,
-    STABILITY_MARGIN,
-    catalogue,
-    specification,
-)
+from .catalogue import MAX_CANDIDATES, catalogue
+from .checks import check_w1
 from .controller import TIME_UNITS
-from .criterion import _check_w1
 from .delays import DelayModel, Kautz, Laguerre, Pade, PadeCascade
 from .errors import ArgumentError, HinfpiError
 from .family import VARY, Family, members
@@ -33,6 +27,7 @@ from .identify import MODELS, Fit, identify
 from .plant import Plant
 from .region import region
 from .roots import max_decay
+from .specification import SETTLING_RULE, STABILITY_MARGIN, specification
 
 __all__ = ["main"]
 
@@ -367,7 +362,7 @@ def _target(
 def _sigma(args: argparse.Namespace, plant: Plant) -> float:
     """sigma from --settling-time or --sigma (0 with neither), checked for
     `plant` before any computation: finite, >= 0 and within the plant's bound
-    (``hinfpi.catalogue.specification``)."""
+    (``hinfpi.specification.specification``)."""
     return specification(plant, args.settling_time, args.sigma)[0]
 
 
@@ -408,7 +403,7 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     plant = _target(parser, args, fit)
     for p in members(plant):
         _sigma(args, p)
-        _check_w1(args.w1, p)
+        check_w1(args.w1, p)
     out = _out(parser, args.out)
     bars: list[tqdm] = []
 
@@ -518,7 +513,7 @@ def _batch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     for name, plant in named:
         try:
             _sigma(args, plant)
-            _check_w1(args.w1, plant)
+            check_w1(args.w1, plant)
         except HinfpiError as exc:
             raise type(exc)(f"{exc} (plant {name!r})") from None
     out = _out(parser, args.out)
@@ -557,7 +552,7 @@ def _explore(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
     plant = _plant(parser, args)
     sigma = _sigma(args, plant)
-    _check_w1(args.w1, plant)
+    check_w1(args.w1, plant)
     explore(
         plant,
         sigma=sigma,

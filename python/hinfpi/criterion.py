@@ -10,12 +10,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _native
-from ._arrays import finite_array, gain_pair, integer, real_number
+from ._arrays import finite_array, gain_pair, integer
+from .checks import check_plant, check_w1
 from .controller import PI, gains
-from .errors import ArgumentError
 from .family import Family
-from .plant import Plant
-from .region import _check_plant
+from .plant import Plant, plant_frequencies
 
 __all__ = ["sensitivity_peak", "frequency_grid", "FamilyPeak"]
 
@@ -23,42 +22,9 @@ __all__ = ["sensitivity_peak", "frequency_grid", "FamilyPeak"]
 #: there |S| lies within 0.1 % of 1.
 TAIL_GAIN = 1e-3
 
-#: Lowest band edge accepted, as a fraction of the plant's slowest frequency
-#: scale (its smallest pole or zero modulus, or 1/delay): a band that far
-#: below the plant's dynamics says nothing about robustness, and further down
-#: ``|ki G(jω)/ω|²`` overflows (J came out NaN for ``w1 = 1e-300``).
-MIN_W1 = 1e-6
 
 #: Most points of the log-spaced part of the default frequency grid.
 MAX_GRID = 10**6
-
-
-def _check_w1(w1: object, plant: Plant) -> float:
-    """The band edge: ``inf``, or finite and at least :data:`MIN_W1` times the
-    plant's slowest frequency scale."""
-    if isinstance(w1, (int, float, np.integer, np.floating)) and math.isinf(float(w1)):
-        if float(w1) < 0:
-            raise ArgumentError(f"w1: must be > 0, got {w1}")
-        return math.inf
-    w1 = real_number(w1, "w1")
-    if w1 <= 0:
-        raise ArgumentError(f"w1: must be > 0, got {w1}")
-    floor = MIN_W1 * min(_plant_frequencies(plant)[1])
-    if w1 < floor:
-        raise ArgumentError(
-            f"w1: must be >= {floor:.3g} ({MIN_W1:g} times the plant's slowest frequency "
-            f"scale), got {w1:g}"
-        )
-    return w1
-
-
-def _plant_frequencies(plant: Plant) -> tuple[NDArray[np.complex128], list[float]]:
-    """Poles and zeros, and the moduli that set the plant's frequency scales."""
-    roots = np.concatenate([np.roots(plant.den), np.roots(plant.num)])
-    scales = [abs(r) for r in roots if abs(r) > 0]
-    if plant.has_delay:
-        scales.append(1.0 / plant.delay)
-    return roots, scales or [1.0]
 
 
 def frequency_grid(
@@ -83,11 +49,11 @@ def frequency_grid(
     exact ``|1 + L(jω)|²``, so J does not depend on the grid's resolution
     once the grid has found the right peak.
     """
-    plant = _check_plant(plant)
-    w1 = _check_w1(w1, plant)
+    plant = check_plant(plant)
+    w1 = check_w1(w1, plant)
     n = integer(n, "n", minimum=2, maximum=MAX_GRID)
     p, i, _ = gain_pair(kp, ki)
-    roots, scales = _plant_frequencies(plant)
+    roots, scales = plant_frequencies(plant)
     pi_zeros = np.abs(i[p != 0] / p[p != 0])
     low = min(scales + [z for z in pi_zeros.tolist() if z > 0])
     w_lo = 1e-2 * low
@@ -168,8 +134,8 @@ def sensitivity_peak(
     """
     if isinstance(plant, Family):
         return _worst_peak(plant, *gains(kp, ki), w1=w1, w=w)
-    plant = _check_plant(plant)
-    w1 = _check_w1(w1, plant)
+    plant = check_plant(plant)
+    w1 = check_w1(w1, plant)
     p, i, shape = gain_pair(*gains(kp, ki))
     grid = (
         frequency_grid(plant, p, i, w1=w1)

@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from ._arrays import integer
-from .catalogue import catalogue, specification
+from .catalogue import catalogue
+from .checks import check_plant
 from .controller import PI, TimeUnit
 from .criterion import sensitivity_peak
 from .errors import ArgumentError
@@ -35,9 +36,10 @@ from .margins import loop_response, margins
 from .optimize import MAX_GRID, iso_j
 from .plant import Plant
 from .plots import label_plane, mark_best
-from .region import _check_plant, region
+from .region import region
 from .responses import step_response
 from .roots import abscissa, max_decay
+from .specification import specification
 from .sweep import sweep
 from .timesweep import time_sweep
 
@@ -380,7 +382,7 @@ def explore(
 
     ``show=False`` builds it without entering the GUI loop (scripts, tests).
     """
-    plant = _check_plant(plant)
+    plant = check_plant(plant)
     start = specification(plant, settling_time, sigma)[0]
     ex = Explorer(plant, start, zeta=zeta, w1=w1, grid=grid, out=out, time_unit=time_unit)
     if show:

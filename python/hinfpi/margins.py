@@ -11,11 +11,11 @@ from scipy.optimize import brentq, minimize_scalar
 
 from ._arrays import real_number
 from ._json import dumps, jsonable
+from .checks import check_plant
 from .controller import PI, gains
 from .criterion import frequency_grid, sensitivity_peak
 from .family import Family
 from .plant import Plant
-from .region import _check_plant
 
 __all__ = ["Margins", "WorstMargins", "margins", "loop_response"]
 
@@ -160,7 +160,7 @@ def margins(plant: Plant | Family, kp: float | PI, ki: float | None = None) -> M
         each = [margins(p, kp, ki) for p in plant]
         k = max(range(len(each)), key=lambda i: each[i].ms)
         return WorstMargins(**asdict(each[k]), member=plant.names[k], index=k)
-    plant = _check_plant(plant)
+    plant = check_plant(plant)
     kp, ki = gains(kp, ki)
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")
     base = frequency_grid(plant, kp, ki)

@@ -13,15 +13,16 @@ from numpy.typing import NDArray
 
 from ._arrays import integer, real_number
 from ._json import dumps
-from .catalogue import joint_specification, specification
+from .checks import check_plant, check_spec, check_w1
 from .constrained import Spec, measured_optimum
-from .criterion import _check_w1, _plant_frequencies, frequency_grid, sensitivity_peak
+from .criterion import frequency_grid, sensitivity_peak
 from .errors import ArgumentError, SamplingWarning, UncertifiedWarning
 from .family import Family, members
-from .plant import Plant
-from .region import _check_plant, _check_spec, contains, region
+from .plant import Plant, plant_frequencies
+from .region import contains, region
 from .responses import worst_reference
 from .roots import abscissa
+from .specification import joint_specification, specification
 from .sweep import local_minima, sweep
 from .verify import member_check, verify
 
@@ -134,13 +135,13 @@ def optimize(
     plant : Plant or Family
     settling_time : float, optional
         Measured 2 % settling time of the reference step, at most; longer
-        than the delay (see :func:`hinfpi.catalogue.specification`).
+        than the delay (see :func:`hinfpi.specification.specification`).
     overshoot : float, optional
         Measured overshoot of the reference step in %, at most; >= 0.
     sigma : float, optional
         The D-region's decay. Without any specification, or with sigma = 0
         and no measured constraint, the decay is
-        :data:`hinfpi.catalogue.STABILITY_MARGIN` times the fastest any PI
+        :data:`hinfpi.specification.STABILITY_MARGIN` times the fastest any PI
         reaches: over the bare stability region of a stable plant the
         infimum of J is 1, approached by the zero controller, which leaves a
         closed-loop root at s = 0 and stabilises nothing.
@@ -155,7 +156,7 @@ def optimize(
     tol : float
         Nelder–Mead tolerance on the gains, relative to the region's span; > 0.
     """
-    plants = [_check_plant(p) for p in members(plant)]
+    plants = [check_plant(p) for p in members(plant)]
     grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
     starts = integer(starts, "starts", minimum=1)
     tol = real_number(tol, "tol")
@@ -164,7 +165,7 @@ def optimize(
     measured = settling_time is not None or overshoot is not None
     if settling_time is not None:
         settling_time = max(specification(p, settling_time, None)[1] for p in plants)
-        longest = MAX_SETTLING * min(p.delay + 1.0 / min(_plant_frequencies(p)[1]) for p in plants)
+        longest = MAX_SETTLING * min(p.delay + 1.0 / min(plant_frequencies(p)[1]) for p in plants)
         if settling_time > longest:
             raise ArgumentError(
                 f"settling_time: at most {longest:.4g} for this plant ({MAX_SETTLING:g} times "
@@ -189,9 +190,9 @@ def optimize(
             rule += f", and sigma = {sig:g} given directly"
     else:
         sig, _, rule = joint_specification(plants, None, sigma, design=True)
-    sig, zeta = _check_spec(sig, zeta)
+    sig, zeta = check_spec(sig, zeta)
     for p in plants:
-        w1 = _check_w1(w1, p)
+        w1 = check_w1(w1, p)
     reg = region(plant, sig, zeta=zeta)
     if reg.empty:
         raise ArgumentError(f"sigma: no PI reaches sigma = {sig:.4g} (see hinfpi.max_decay)")
@@ -412,12 +413,12 @@ def max_ki(
     """
     from scipy.optimize import minimize_scalar
 
-    plant = _check_plant(plant)
+    plant = check_plant(plant)
     grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
     ms = real_number(ms, "ms")
     if ms <= 1.0:
         raise ArgumentError(f"ms: must be > 1 (Ms >= 1 for any loop), got {ms}")
-    sigma, zeta = _check_spec(sigma, zeta)
+    sigma, zeta = check_spec(sigma, zeta)
     reg = region(plant, sigma, zeta=zeta)
     if reg.empty:
         raise ArgumentError(f"sigma: no PI reaches sigma = {sigma:.4g}")
@@ -482,7 +483,7 @@ def iso_j(
     """
     import contourpy
 
-    plant = _check_plant(plant)
+    plant = check_plant(plant)
     m = real_number(m, "m")
     if m <= 0:
         raise ArgumentError(f"m: must be > 0, got {m}")

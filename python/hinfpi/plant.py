@@ -171,3 +171,12 @@ class Plant:
 
     def __hash__(self) -> int:
         return hash((self.num.tobytes(), self.den.tobytes(), self.delay))
+
+
+def plant_frequencies(plant: Plant) -> tuple[NDArray[np.complex128], list[float]]:
+    """Poles and zeros, and the moduli that set the plant's frequency scales."""
+    roots = np.concatenate([np.roots(plant.den), np.roots(plant.num)])
+    scales = [abs(r) for r in roots if abs(r) > 0]
+    if plant.has_delay:
+        scales.append(1.0 / plant.delay)
+    return roots, scales or [1.0]

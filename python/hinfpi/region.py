@@ -19,9 +19,10 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from . import _native
-from ._arrays import gain_pair, interval, real_number
+from ._arrays import gain_pair, interval
 from ._json import dumps
-from .errors import ArgumentError, ArgumentTypeError
+from .checks import check_plant, check_spec
+from .errors import ArgumentError
 from .family import Family
 from .plant import Plant
 
@@ -142,21 +143,6 @@ class Region:
         return dumps(self.to_dict())
 
 
-def _check_plant(plant: Any) -> Plant:
-    if not isinstance(plant, Plant):
-        raise ArgumentTypeError(f"plant: must be a hinfpi.Plant, got {type(plant).__name__}")
-    return plant
-
-
-def _check_spec(sigma: Any, zeta: Any) -> tuple[float, float | None]:
-    sigma = real_number(sigma, "sigma", minimum=0.0)
-    if zeta is not None:
-        zeta = real_number(zeta, "zeta")
-        if not 0.0 < zeta < 1.0:
-            raise ArgumentError(f"zeta: must lie in (0, 1), got {zeta}")
-    return sigma, zeta
-
-
 def contains(
     plant: Plant | Family,
     kp: ArrayLike,
@@ -173,8 +159,8 @@ def contains(
     """
     if isinstance(plant, Family):
         return np.logical_and.reduce([contains(p, kp, ki, sigma=sigma, zeta=zeta) for p in plant])
-    plant = _check_plant(plant)
-    sigma, zeta = _check_spec(sigma, zeta)
+    plant = check_plant(plant)
+    sigma, zeta = check_spec(sigma, zeta)
     p, i, shape = gain_pair(kp, ki)
     out = _native.contains(plant.num, plant.den, plant.delay, sigma, zeta, p, i)
     return out.reshape(shape)
@@ -426,8 +412,8 @@ def region(
     """
     if isinstance(plant, Family):
         return _family_region(plant, sigma, zeta, kp, ki)
-    plant = _check_plant(plant)
-    sigma, zeta = _check_spec(sigma, zeta)
+    plant = check_plant(plant)
+    sigma, zeta = check_spec(sigma, zeta)
     if zeta is not None and plant.has_delay:
         raise ArgumentError(
             "zeta: a damping sector cannot hold with an exact delay (the loop has infinitely "

@@ -12,12 +12,12 @@ from numpy.typing import ArrayLike, NDArray
 from . import _native
 from ._arrays import finite_array, real_number
 from ._json import dumps, jsonable
+from .checks import check_plant
 from .controller import PI, gains
 from .delays import Pade
 from .errors import ArgumentError
 from .family import Family
 from .plant import Plant
-from .region import _check_plant
 from .roots import abscissa
 
 __all__ = ["StepResponse", "step_response", "worst_reference"]
@@ -215,7 +215,7 @@ def step_response(
     """
     if isinstance(plant, Family):
         return tuple(step_response(p, kp, ki, t, input=input, band=band) for p in plant)
-    plant = _check_plant(plant)
+    plant = check_plant(plant)
     kp, ki = gains(kp, ki)
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")
     band = real_number(band, "band")

@@ -13,11 +13,12 @@ from numpy.typing import ArrayLike, NDArray
 from . import _native
 from ._arrays import gain_pair
 from ._json import dumps
+from .checks import check_plant
 from .controller import PI, gains
 from .errors import ArgumentError, UncertifiedWarning
 from .family import Family
 from .plant import Plant
-from .region import _check_plant, region
+from .region import region
 
 __all__ = ["abscissa", "max_decay", "MaxDecay"]
 
@@ -55,7 +56,7 @@ def abscissa(
     if isinstance(plant, Family):
         # np.maximum keeps NaN: an uncertified member leaves the worst case unknown.
         return np.maximum.reduce([abscissa(p, kp, ki) for p in plant])
-    plant = _check_plant(plant)
+    plant = check_plant(plant)
     p, i, shape = gain_pair(*gains(kp, ki))
     out = _native.abscissa(plant.num, plant.den, plant.delay, p, i).reshape(shape)
     bad = int(np.count_nonzero(np.isnan(out)))
@@ -118,7 +119,7 @@ def max_decay(plant: Plant, *, grid: int = 80, tol: float = 1e-8) -> MaxDecay:
         iterations. The value returned is the certified abscissa at the
         controller returned.
     """
-    plant = _check_plant(plant)
+    plant = check_plant(plant)
     if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or not 3 <= grid <= 2000:
         raise ArgumentError(f"grid: must be an integer in [3, 2000], got {grid!r}")
     if not (isinstance(tol, (int, float)) and 0.0 < tol < 1.0):

@@ -13,11 +13,12 @@ from numpy.typing import ArrayLike, NDArray
 from . import _native
 from ._arrays import finite_array
 from ._json import dumps, jsonable
-from .criterion import _check_w1, frequency_grid, member_grids, sensitivity_peak
+from .checks import check_plant, check_spec, check_w1
+from .criterion import frequency_grid, member_grids, sensitivity_peak
 from .errors import ArgumentError
 from .family import Family, members
 from .plant import Plant
-from .region import _check_plant, _check_spec, contains
+from .region import contains
 
 __all__ = ["Sweep", "FamilySweep", "SweepBest", "sweep"]
 
@@ -249,10 +250,10 @@ def sweep(
     frequency; each (controller, frequency) pair costs four fused
     multiply-adds in the core, with no grid × frequency temporaries.
     """
-    plants = [_check_plant(p) for p in members(plant)]
-    sigma, zeta = _check_spec(sigma, zeta)
+    plants = [check_plant(p) for p in members(plant)]
+    sigma, zeta = check_spec(sigma, zeta)
     for p in plants:
-        w1 = _check_w1(w1, p)
+        w1 = check_w1(w1, p)
     kp, ki = _axis(kp, "kp"), _axis(ki, "ki")
     j, wp, a, ok, member, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
     shape = j.shape

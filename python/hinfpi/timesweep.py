@@ -12,9 +12,9 @@ from numpy.typing import ArrayLike, NDArray
 from . import _native
 from ._arrays import finite_array, integer, real_number
 from ._json import dumps, jsonable
+from .checks import check_plant
 from .errors import ArgumentError
 from .plant import Plant
-from .region import _check_plant
 
 __all__ = ["TimeSweep", "time_sweep", "MEASURES"]
 
@@ -157,7 +157,7 @@ def measure_pairs(
     Parameters are as for :func:`time_sweep`; the result maps each name of
     :data:`MEASURES` and ``"stable"`` to an array with one value per pair.
     """
-    plant = _check_plant(plant)
+    plant = check_plant(plant)
     p = np.ascontiguousarray(finite_array(kp, "kp")).ravel()
     i = np.ascontiguousarray(finite_array(ki, "ki")).ravel()
     if len(p) != len(i):
@@ -233,4 +233,4 @@ def time_sweep(
         a.setflags(write=False)
     for a in (kp_axis, ki_axis):
         a.setflags(write=False)
-    return TimeSweep(_check_plant(plant), kp_axis, ki_axis, float(band), **maps)
+    return TimeSweep(check_plant(plant), kp_axis, ki_axis, float(band), **maps)

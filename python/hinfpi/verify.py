@@ -20,11 +20,12 @@ import numpy as np
 
 from ._arrays import real_number
 from ._json import dumps, jsonable
+from .checks import check_spec
 from .criterion import sensitivity_peak
 from .errors import ArgumentTypeError
 from .family import Family
 from .margins import margins
-from .region import _check_spec, contains
+from .region import contains
 from .responses import step_response
 from .roots import abscissa
 
@@ -220,7 +221,7 @@ def verify(
     if not isinstance(family, Family):
         raise ArgumentTypeError(f"family: must be a hinfpi.Family, got {type(family).__name__}")
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")
-    sigma, zeta = _check_spec(sigma, zeta)
+    sigma, zeta = check_spec(sigma, zeta)
     fine = family.refine(factor) if family.sampled else family
     coarse_j = float(sensitivity_peak(family, kp, ki, w1=w1).J)
     peak = sensitivity_peak(fine, kp, ki, w1=w1)

@@ -1,0 +1,55 @@
+"""The argument checks that several public functions share: the plant, the
+D-region (sigma, zeta) and the band of J, each error naming its argument."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ._arrays import real_number
+from .errors import ArgumentError, ArgumentTypeError
+from .plant import Plant, plant_frequencies
+
+__all__ = ["check_plant", "check_spec", "check_w1", "MIN_W1"]
+
+#: Lowest band edge accepted, as a fraction of the plant's slowest frequency
+#: scale (its smallest pole or zero modulus, or 1/delay): a band that far
+#: below the plant's dynamics says nothing about robustness, and further down
+#: ``|ki G(jω)/ω|²`` overflows (J came out NaN for ``w1 = 1e-300``).
+MIN_W1 = 1e-6
+
+
+def check_plant(plant: Any) -> Plant:
+    if not isinstance(plant, Plant):
+        raise ArgumentTypeError(f"plant: must be a hinfpi.Plant, got {type(plant).__name__}")
+    return plant
+
+
+def check_spec(sigma: Any, zeta: Any) -> tuple[float, float | None]:
+    sigma = real_number(sigma, "sigma", minimum=0.0)
+    if zeta is not None:
+        zeta = real_number(zeta, "zeta")
+        if not 0.0 < zeta < 1.0:
+            raise ArgumentError(f"zeta: must lie in (0, 1), got {zeta}")
+    return sigma, zeta
+
+
+def check_w1(w1: object, plant: Plant) -> float:
+    """The band edge: ``inf``, or finite and at least :data:`MIN_W1` times the
+    plant's slowest frequency scale."""
+    if isinstance(w1, (int, float, np.integer, np.floating)) and math.isinf(float(w1)):
+        if float(w1) < 0:
+            raise ArgumentError(f"w1: must be > 0, got {w1}")
+        return math.inf
+    w1 = real_number(w1, "w1")
+    if w1 <= 0:
+        raise ArgumentError(f"w1: must be > 0, got {w1}")
+    floor = MIN_W1 * min(plant_frequencies(plant)[1])
+    if w1 < floor:
+        raise ArgumentError(
+            f"w1: must be >= {floor:.3g} ({MIN_W1:g} times the plant's slowest frequency "
+            f"scale), got {w1:g}"
+        )
+    return w1
