@@ -90,6 +90,11 @@ struct Seg {
     e1: f64,
 }
 
+/// Width of the bracket a root of a step's quintic is found to (in θ),
+/// and the most evaluations that may take.
+const ROOT_WIDTH: f64 = 1e-13;
+const ROOT_ITERATIONS: usize = 100;
+
 /// Gauss–Legendre nodes and weights on [0, 1]: exact for quintics.
 const GAUSS: [(f64, f64); 3] = [
     (0.112_701_665_379_258_3, 5.0 / 18.0),
@@ -135,17 +140,44 @@ impl Seg {
             + p1 * (30.0 * t2 - 60.0 * t3 + 30.0 * t4)
     }
 
-    /// The θ in (θ0, θ1) where g changes sign from its sign at θ0:
-    /// `iterations` bisections.
-    fn root(theta0: f64, theta1: f64, iterations: usize, g: impl Fn(f64) -> f64) -> f64 {
+    /// The θ in (θ0, θ1) where g changes sign from its sign at θ0, to a
+    /// bracket of ROOT_WIDTH: regula falsi with the Illinois rule, which
+    /// keeps the bracket and converges superlinearly on these smooth
+    /// quintics (a handful of evaluations where bisection takes 30 to 55).
+    fn root(theta0: f64, theta1: f64, g: impl Fn(f64) -> f64) -> f64 {
         let (mut lo, mut hi) = (theta0, theta1);
-        let positive = g(lo) > 0.0;
-        for _ in 0..iterations {
-            let mid = 0.5 * (lo + hi);
-            if (g(mid) > 0.0) == positive {
-                lo = mid;
+        let (mut g_lo, mut g_hi) = (g(lo), g(hi));
+        let positive = g_lo > 0.0;
+        // Which end moved last: the other end's value is halved when it
+        // stays twice running, so both ends close in.
+        let mut last = 0i8;
+        for _ in 0..ROOT_ITERATIONS {
+            if hi - lo <= ROOT_WIDTH {
+                break;
+            }
+            let secant = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
+            // A flat or rounded secant leaves the bracket: bisect instead.
+            let mid = if secant > lo && secant < hi {
+                secant
             } else {
-                hi = mid;
+                0.5 * (lo + hi)
+            };
+            let v = g(mid);
+            if v == 0.0 {
+                return mid;
+            }
+            if (v > 0.0) == positive {
+                (lo, g_lo) = (mid, v);
+                if last == 1 {
+                    g_hi *= 0.5;
+                }
+                last = 1;
+            } else {
+                (hi, g_hi) = (mid, v);
+                if last == -1 {
+                    g_lo *= 0.5;
+                }
+                last = -1;
             }
         }
         0.5 * (lo + hi)
@@ -154,13 +186,12 @@ impl Seg {
     /// The time in (θ0·h, h) after t0 where g(y) changes sign (it has one
     /// sign at θ0, the other at the end).
     fn crossing(&self, theta0: f64, g: impl Fn(f64) -> f64) -> f64 {
-        self.t0 + Seg::root(theta0, 1.0, 55, |t| g(self.at(t))) * self.h
+        self.t0 + Seg::root(theta0, 1.0, |t| g(self.at(t))) * self.h
     }
 
     /// Where `f` changes sign inside (0, 1), on four subintervals: a step
     /// resolves the relevant modes, so it holds one extremum or crossing,
-    /// seldom two. The values found are second order in θ's error: 30
-    /// bisections.
+    /// seldom two.
     fn sign_changes(f: impl Fn(f64) -> f64) -> impl Iterator<Item = f64> {
         let mut out = [f64::NAN; 4];
         let mut prev = (0.0, f(0.0));
@@ -168,7 +199,7 @@ impl Seg {
             let t = (k + 1) as f64 / 4.0;
             let v = f(t);
             if (prev.1 > 0.0) != (v > 0.0) && prev.1 != 0.0 {
-                *slot = Seg::root(prev.0, t, 30, &f);
+                *slot = Seg::root(prev.0, t, &f);
             }
             prev = (t, v);
         }
@@ -212,6 +243,14 @@ impl Seg {
         self.argmax().1
     }
 
+    /// An upper bound of |y| on the step: the value basis sums to 1 and is
+    /// nonnegative, and the others peak at 16/81 (slopes) and 0.01728
+    /// (curvatures), rounded up here.
+    fn bound(&self) -> f64 {
+        let [p0, m0, a0, a1, m1, p1] = self.basis();
+        p0.abs().max(p1.abs()) + 0.2 * (m0.abs() + m1.abs()) + 0.0175 * (a0.abs() + a1.abs())
+    }
+
     /// ∫|y| over the step, exact for the quintic: the closed form without a
     /// sign change at the ends, else Gauss–Legendre on each signed piece.
     fn abs_integral(&self) -> f64 {
@@ -237,15 +276,37 @@ impl Seg {
     }
 }
 
-/// One sample of the load response: y_d, its first and second derivatives
-/// just after and just before the sample time, and ∫y_d.
+/// One sample of a signal: its value, and its first and second derivatives
+/// just after and just before the sample time (they differ at a kink).
 #[derive(Debug, Clone, Copy, Default)]
-struct Sample {
+struct Point {
     y: f64,
     right: f64,
     left: f64,
     right2: f64,
     left2: f64,
+}
+
+impl Point {
+    /// The step of `h` from this sample, at `t0`, to `next`.
+    fn seg(&self, next: &Point, t0: f64, h: f64) -> Seg {
+        Seg {
+            t0,
+            h,
+            y0: self.y,
+            d0: self.right,
+            e0: self.right2,
+            y1: next.y,
+            d1: next.left,
+            e1: next.left2,
+        }
+    }
+}
+
+/// One sample of the load response and ∫y_d.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sample {
+    load: Point,
     integral: f64,
 }
 
@@ -266,28 +327,44 @@ impl Extreme {
         }
     }
 
-    /// The step `s` from sample k - 1 to sample k.
-    fn step(&mut self, k: usize, s: &Seg) {
-        if k == 1 && s.y0 > self.value {
+    /// Samples k0, k0 + 1, … of `sign`·y; `seg(j)` is the step from
+    /// `pts[j - 1]` to `pts[j]`. The first largest sample wins.
+    fn feed(&mut self, k0: usize, pts: &[Point], sign: f64, seg: impl Fn(usize) -> Seg) {
+        let n = pts.len();
+        let side = |j: usize| {
+            let s = seg(j);
+            if sign > 0.0 {
+                s
+            } else {
+                s.negated()
+            }
+        };
+        if k0 == 0 && sign * pts[0].y > self.value {
             *self = Extreme {
-                value: s.y0,
+                value: sign * pts[0].y,
                 at: 0,
                 sides: [None; 2],
             };
         }
-        if k == self.at + 1 {
-            self.sides[1] = Some(*s);
+        if self.at == k0 && n > 1 {
+            self.sides[1] = Some(side(1));
         }
-        if s.y1 > self.value {
+        let (mut value, mut at) = (self.value, None);
+        for (j, p) in pts.iter().enumerate().skip(1) {
+            if sign * p.y > value {
+                (value, at) = (sign * p.y, Some(j));
+            }
+        }
+        if let Some(j) = at {
             *self = Extreme {
-                value: s.y1,
-                at: k,
-                sides: [Some(*s), None],
+                value,
+                at: k0 + j,
+                sides: [Some(side(j)), (j + 1 < n).then(|| side(j + 1))],
             };
         }
     }
 
-    /// The largest value, refined between samples on the cubics.
+    /// The largest value, refined between samples on the quintics.
     fn refined(&self) -> f64 {
         self.sides
             .iter()
@@ -297,7 +374,9 @@ impl Extreme {
     }
 }
 
-/// A signal's measures, taken step by step.
+/// A signal's measures, taken a chunk of samples at a time: a scan over
+/// samples is cheap, and the quintics are built only where a measure needs
+/// them (exits, extrema, sign changes of the error).
 #[derive(Debug, Clone, Copy)]
 struct Tracker {
     /// Final value and band half-width (None: `band` times the running
@@ -305,6 +384,11 @@ struct Tracker {
     fin: f64,
     lim: Option<f64>,
     band: f64,
+    h: f64,
+    /// The rise time's levels (10 % and 90 %), if measured.
+    levels: Option<[f64; 2]>,
+    /// Track the minimum as well (for the peak of |y|).
+    two_sided: bool,
     peak: f64,
     hi: Extreme,
     lo: Extreme,
@@ -317,11 +401,14 @@ struct Tracker {
 }
 
 impl Tracker {
-    fn new(fin: f64, lim: Option<f64>, band: f64) -> Self {
+    fn new(fin: f64, lim: Option<f64>, band: f64, h: f64) -> Self {
         Tracker {
             fin,
             lim,
             band,
+            h,
+            levels: None,
+            two_sided: false,
             peak: 0.0,
             hi: Extreme::new(),
             lo: Extreme::new(),
@@ -336,48 +423,64 @@ impl Tracker {
         self.lim.unwrap_or(self.band * self.peak)
     }
 
-    /// The step `s` from sample k - 1 to sample k; `levels` are the rise
-    /// time's (10 % and 90 %), `two_sided` tracks the minimum as well (for
-    /// the peak of |y|).
-    #[inline]
-    fn step(&mut self, k: usize, s: &Seg, levels: Option<[f64; 2]>, two_sided: bool) {
-        let fin = self.fin;
-        if k == 1 {
-            self.peak = s.y0.abs();
-            self.out_at_end = (s.y0 - fin).abs() > self.limit();
+    /// Samples k0, k0 + 1, …: `pts[0]` is the previous chunk's last (or
+    /// sample 0), so the chunk holds the steps k0 + 1 ..= k0 + len - 1.
+    fn feed(&mut self, k0: usize, pts: &[Point]) {
+        let (fin, h, n) = (self.fin, self.h, pts.len());
+        let seg = |j: usize| pts[j - 1].seg(&pts[j], (k0 + j - 1) as f64 * h, h);
+        if k0 == 0 {
+            self.peak = pts[0].y.abs();
+            self.out_at_end = (pts[0].y - fin).abs() > self.limit();
         }
-        self.hi.step(k, s);
-        if two_sided {
-            self.lo.step(k, &s.negated());
+        self.hi.feed(k0, pts, 1.0, seg);
+        if self.two_sided {
+            self.lo.feed(k0, pts, -1.0, seg);
         }
-        // With a running limit, an exit before a new peak is superseded: the
-        // peak itself lies out of the band, so the last exit comes after it.
-        self.peak = self.peak.max(s.y1.abs());
+        // With a running limit, the chunk is judged by its peak at the end:
+        // a new peak lies out of the band, so the last exit comes after it,
+        // where the running limit is that peak's.
+        self.peak = pts[1..].iter().fold(self.peak, |m, p| m.max(p.y.abs()));
         let lim = self.limit();
-        let out1 = (s.y1 - fin).abs() > lim;
-        if !out1 {
-            if self.out_at_end {
-                self.out_seg = Some((*s, 0.0));
-            } else if s.d0 * s.d1 < 0.0 {
-                // Both samples in the band: a peak between them may not be.
-                let dev = s.shifted(fin);
-                let (theta, v) = if s.d0 > 0.0 {
-                    dev.argmax()
-                } else {
-                    dev.negated().argmax()
-                };
-                if v > lim {
-                    self.out_seg = Some((*s, theta));
-                }
+        let last_out = (1..n)
+            .rev()
+            .find(|&j| (pts[j].y - fin).abs() > lim)
+            .or(self.out_at_end.then_some(0));
+        // After the last sample out, both ends of a step are in the band: a
+        // peak between them may not be. The latest such peak, else the step
+        // back into the band, is the last exit.
+        let between = (last_out.map_or(1, |j| j + 2)..n).rev().find_map(|k| {
+            let s = seg(k);
+            let dev = s.shifted(fin);
+            // Most extrema in the band are far inside it.
+            if s.d0 * s.d1 >= 0.0 || dev.bound() * (1.0 + 1e-12) <= lim {
+                return None;
             }
+            let (theta, v) = if s.d0 > 0.0 {
+                dev.argmax()
+            } else {
+                dev.negated().argmax()
+            };
+            (v > lim).then_some((s, theta))
+        });
+        match (between, last_out) {
+            (Some(exit), _) => self.out_seg = Some(exit),
+            (None, Some(j)) if j + 1 < n => self.out_seg = Some((seg(j + 1), 0.0)),
+            _ => {}
         }
-        self.out_at_end = out1;
-        self.abs_err += s.shifted(fin).abs_integral();
-        if let Some(lv) = levels {
-            if self.rise[1].is_nan() && s.y1 >= lv[0] {
+        self.out_at_end = last_out == Some(n - 1);
+        for k in 1..n {
+            self.abs_err += seg(k).shifted(fin).abs_integral();
+        }
+        if let Some(lv) = self.levels {
+            for k in 1..n {
+                if !self.rise[1].is_nan() {
+                    break;
+                }
+                let (y0, y1) = (pts[k - 1].y, pts[k].y);
                 for (r, level) in self.rise.iter_mut().zip(lv) {
-                    if r.is_nan() && s.y1 >= level {
-                        *r = if s.y0 >= level {
+                    if r.is_nan() && y1 >= level {
+                        let s = seg(k);
+                        *r = if y0 >= level {
                             s.t0
                         } else {
                             s.crossing(0.0, |y| y - level)
@@ -494,6 +597,19 @@ struct Scratch {
     maps: Vec<(usize, DelayStep)>,
 }
 
+/// Samples per chunk handed to the trackers: a few hundred kB per thread,
+/// whatever the number of steps.
+const CHUNK: usize = 2048;
+
+/// One thread's buffers: the simulation's scratch, and a chunk of samples.
+#[derive(Default)]
+struct Buffers {
+    sim: Scratch,
+    samples: Vec<Sample>,
+    load: Vec<Point>,
+    reference: Vec<Point>,
+}
+
 /// One controller's load response (d = 1 at the plant input, r = 0) with
 /// the delay, fed sample by sample to `visit`.
 fn run_delay(
@@ -548,11 +664,13 @@ fn run_delay(
         visit(
             k,
             Sample {
-                y,
-                right,
-                left,
-                right2,
-                left2,
+                load: Point {
+                    y,
+                    right,
+                    left,
+                    right2,
+                    left2,
+                },
                 integral: zeta,
             },
         );
@@ -608,11 +726,13 @@ fn run_rational(
         visit(
             k,
             Sample {
-                y,
-                right: d,
-                left: d,
-                right2: dd,
-                left2: dd,
+                load: Point {
+                    y,
+                    right: d,
+                    left: d,
+                    right2: dd,
+                    left2: dd,
+                },
                 integral: -x[n],
             },
         );
@@ -667,65 +787,82 @@ impl Simulator<'_> {
         sc.maps.push((m, st));
     }
 
+    /// The load response in chunks of samples, each beginning with the
+    /// previous chunk's last: `feed(k0, samples)`, sample k0 first.
+    fn chunks(
+        &self,
+        kp: f64,
+        ki: f64,
+        (h, steps): (f64, usize),
+        bufs: &mut Buffers,
+        mut feed: impl FnMut(usize, &[Sample]),
+    ) {
+        let samples = &mut bufs.samples;
+        samples.clear();
+        let mut k0 = 0;
+        self.run(kp, ki, (h, steps), &mut bufs.sim, |k, s| {
+            samples.push(s);
+            if samples.len() == CHUNK || k == steps {
+                feed(k0, samples);
+                k0 = k;
+                samples.drain(..samples.len() - 1);
+            }
+        });
+    }
+
     /// Both responses' measures, simulated over `steps` steps of `h`.
-    fn measure(&self, kp: f64, ki: f64, (h, steps): (f64, usize), sc: &mut Scratch) -> Metrics {
+    fn measure(&self, kp: f64, ki: f64, (h, steps): (f64, usize), bufs: &mut Buffers) -> Metrics {
         let band = self.band;
         let (fr, fd) = final_values(self.plant, kp, ki);
         // The reference is measured relative to its final value, as in
         // `step_response`; without a nonzero one there is nothing to settle to.
         let settles = fr.is_finite() && fr != 0.0;
         let scale = if settles { 1.0 / fr } else { 0.0 };
-        let mut rt = Tracker::new(1.0, Some(band), band);
+        let mut rt = Tracker::new(1.0, Some(band), band, h);
+        rt.levels = Some([0.1, 0.9]);
         // The load's band follows its peak. With a nonzero final value (P
         // control) the peak's exit rule does not hold: a second pass.
         let fd0 = if fd.is_finite() { fd } else { 0.0 };
-        let mut lt = Tracker::new(fd0, None, band);
-        // The step from sample p to sample s: the load's quintic, and the
-        // reference's from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
+        let mut lt = Tracker::new(fd0, None, band, h);
+        lt.two_sided = true;
+        // The reference from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
         // y_r'' = kp y_d'' + ki y_d').
-        let segs = |k: usize, p: &Sample, s: &Sample| {
-            let load = Seg {
-                t0: (k - 1) as f64 * h,
-                h,
-                y0: p.y,
-                d0: p.right,
-                e0: p.right2,
-                y1: s.y,
-                d1: s.left,
-                e1: s.left2,
-            };
+        let reference = |s: &Sample| {
             let r = |y: f64, d: f64| scale * (kp * y + ki * d);
-            let reference = Seg {
-                y0: r(p.y, p.integral),
-                d0: r(p.right, p.y),
-                e0: r(p.right2, p.right),
-                y1: r(s.y, s.integral),
-                d1: r(s.left, s.y),
-                e1: r(s.left2, s.left),
-                ..load
-            };
-            (load, reference)
-        };
-        let mut prev: Option<Sample> = None;
-        self.run(kp, ki, (h, steps), sc, |k, s| {
-            if let Some(p) = prev {
-                let (load, reference) = segs(k, &p, &s);
-                rt.step(k, &reference, Some([0.1, 0.9]), false);
-                lt.step(k, &load, None, true);
+            let p = &s.load;
+            Point {
+                y: r(p.y, s.integral),
+                right: r(p.right, p.y),
+                left: r(p.left, p.y),
+                right2: r(p.right2, p.right),
+                left2: r(p.left2, p.left),
             }
-            prev = Some(s);
+        };
+        let (mut load, mut refs) = (
+            std::mem::take(&mut bufs.load),
+            std::mem::take(&mut bufs.reference),
+        );
+        let loads = |load: &mut Vec<Point>, samples: &[Sample]| {
+            load.clear();
+            load.extend(samples.iter().map(|s| s.load));
+        };
+        self.chunks(kp, ki, (h, steps), bufs, |k0, samples| {
+            loads(&mut load, samples);
+            refs.clear();
+            refs.extend(samples.iter().map(reference));
+            rt.feed(k0, &refs);
+            lt.feed(k0, &load);
         });
         if fd0 != 0.0 {
-            let mut again = Tracker::new(fd0, Some(band * lt.peak), band);
-            let mut prev: Option<Sample> = None;
-            self.run(kp, ki, (h, steps), sc, |k, s| {
-                if let Some(p) = prev {
-                    again.step(k, &segs(k, &p, &s).0, None, true);
-                }
-                prev = Some(s);
+            let mut again = Tracker::new(fd0, Some(band * lt.peak), band, h);
+            again.two_sided = true;
+            self.chunks(kp, ki, (h, steps), bufs, |k0, samples| {
+                loads(&mut load, samples);
+                again.feed(k0, &load);
             });
             lt = again;
         }
+        (bufs.load, bufs.reference) = (load, refs);
         let inf = f64::INFINITY;
         let (settling_time, overshoot, rise_time) = if settles {
             (
@@ -929,11 +1066,11 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
     out.par_iter_mut()
         .enumerate()
         .with_min_len(if kp.len() < 16 { usize::MAX } else { 1 })
-        .for_each_init(Scratch::default, |sc, (i, o)| {
+        .for_each_init(Buffers::default, |bufs, (i, o)| {
             if o.step.is_finite() {
                 let h = o.step;
                 let n = ((o.horizon / h - 1e-9).ceil() as usize).clamp(1, MAX_STEPS);
-                *o = sim.measure(kp[i], ki[i], (h, n), sc);
+                *o = sim.measure(kp[i], ki[i], (h, n), bufs);
             }
         });
     Ok(out)
@@ -1059,7 +1196,22 @@ mod tests {
     fn a_peak_between_in_band_samples_is_an_exit() {
         // Samples at 1.01 (in the 2 % band around 1) with slopes ±1 over a
         // unit step: the interpolant peaks at 1.32 in between, then falls back.
-        let mut t = Tracker::new(1.0, Some(0.02), 0.02);
+        let point = |y: f64, left: f64, right: f64| Point {
+            y,
+            left,
+            right,
+            ..Default::default()
+        };
+        let pts = [
+            point(0.0, 0.0, 0.0),
+            point(1.01, 0.0, 1.0),
+            point(1.01, -1.0, 0.0),
+            point(1.0, 0.0, 0.0),
+        ];
+        // In two chunks, the second beginning with the first's last sample.
+        let mut t = Tracker::new(1.0, Some(0.02), 0.02, 1.0);
+        t.feed(0, &pts[..3]);
+        t.feed(2, &pts[2..]);
         let seg = |k: usize, y0: f64, d0: f64, y1: f64, d1: f64| Seg {
             t0: (k - 1) as f64,
             h: 1.0,
@@ -1069,9 +1221,6 @@ mod tests {
             d1,
             ..Default::default()
         };
-        t.step(1, &seg(1, 0.0, 0.0, 1.01, 0.0), None, false);
-        t.step(2, &seg(2, 1.01, 1.0, 1.01, -1.0), None, false);
-        t.step(3, &seg(3, 1.01, 0.0, 1.0, 0.0), None, false);
         // The exit is where the interpolant falls back through 1.02.
         let exit = t.last_exit();
         let s = seg(2, 1.01, 1.0, 1.01, -1.0);
