@@ -611,8 +611,10 @@ struct Buffers {
 }
 
 /// One controller's load response (d = 1 at the plant input, r = 0) with
-/// the delay, fed sample by sample to `visit`.
-fn run_delay(
+/// the delay, fed sample by sample to `visit`. `N` is the plant's order
+/// when fixed at compile time, so the few-flop loops over the state unroll
+/// (0: the order is read at run time).
+fn run_delay<const N: usize>(
     st: &DelayStep,
     kp: f64,
     ki: f64,
@@ -620,7 +622,7 @@ fn run_delay(
     sc: &mut Scratch,
     mut visit: impl FnMut(usize, Sample),
 ) {
-    let (n, lag) = (st.n, st.lag);
+    let (n, lag) = (if N > 0 { N } else { st.n }, st.lag);
     let ring = lag + 1;
     sc.x.clear();
     sc.x.resize(n, 0.0);
@@ -633,16 +635,18 @@ fn run_delay(
     let mut dv_kink = 0.0;
     // The delayed input and its slope just before t_k (the last step's end).
     let (mut w_left, mut dw_left) = (0.0, 0.0);
-    let dot = |r: &[f64], x: &[f64]| r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
+    let dot = |r: &[f64], x: &[f64]| r[..n].iter().zip(&x[..n]).map(|(a, b)| a * b).sum::<f64>();
+    let (c, ca, ca2, int_x) = (&st.c[..n], &st.ca[..n], &st.ca2[..n], &st.int_x[..n]);
+    let (phi, gam) = (&st.phi[..n * n], st.gam.each_ref().map(|g| &g[..n]));
     let wrap = |i: usize| if i >= ring { i - ring } else { i };
     // Ring slots of t_k, t_{k-lag} and t_{k-lag+1} (ring = lag + 1), kept
     // without a division per step.
     let mut now = 0;
     for k in 0..=steps {
         let (old, next) = (wrap(now + 1), wrap(now + 2));
-        let y = dot(&st.c, &sc.x);
-        let cax = dot(&st.ca, &sc.x);
-        let ca2x = dot(&st.ca2, &sc.x);
+        let y = dot(c, &sc.x);
+        let cax = dot(ca, &sc.x);
+        let ca2x = dot(ca2, &sc.x);
         // The plant sees v(t - τ): rest before the step, v(0+) from t = τ on.
         let (w0, dw0) = if k >= lag {
             (sc.v[old], sc.dv[old])
@@ -689,13 +693,13 @@ fn run_delay(
         };
         (w_left, dw_left) = (q[2], q[3]);
         for i in 0..n {
-            let row = &st.phi[i * n..(i + 1) * n];
+            let row = &phi[i * n..(i + 1) * n];
             // The input's part does not wait for x: off the critical path.
-            let input = (st.gam[0][i] * q[0] + st.gam[1][i] * q[1])
-                + (st.gam[2][i] * q[2] + st.gam[3][i] * q[3]);
+            let input =
+                (gam[0][i] * q[0] + gam[1][i] * q[1]) + (gam[2][i] * q[2] + gam[3][i] * q[3]);
             sc.nx[i] = dot(row, &sc.x) + input;
         }
-        zeta += dot(&st.int_x, &sc.x) + dot(&st.int_q, &q);
+        zeta += dot(int_x, &sc.x) + st.int_q.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>();
         std::mem::swap(&mut sc.x, &mut sc.nx);
         now = wrap(now + 1);
     }
@@ -783,7 +787,13 @@ impl Simulator<'_> {
         };
         // The map leaves the cache while it runs: the history needs `sc` too.
         let (m, st) = sc.maps.swap_remove(at);
-        run_delay(&st, kp, ki, steps, sc, visit);
+        match st.n {
+            1 => run_delay::<1>(&st, kp, ki, steps, sc, visit),
+            2 => run_delay::<2>(&st, kp, ki, steps, sc, visit),
+            3 => run_delay::<3>(&st, kp, ki, steps, sc, visit),
+            4 => run_delay::<4>(&st, kp, ki, steps, sc, visit),
+            _ => run_delay::<0>(&st, kp, ki, steps, sc, visit),
+        }
         sc.maps.push((m, st));
     }
 
@@ -926,13 +936,32 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
 
 /// The highest frequency where the loop gain (|kp| + |ki|/ω)|G(jω)| still
 /// reaches LOOP_GAIN, on a log grid of six decades about the plant's scale
-/// (the plant's scale if it never falls that low).
-fn loop_band(plant: &Plant, kp: f64, ki: f64) -> f64 {
-    let scale = plant.frequency_scale();
-    (0..=120)
-        .map(|k| scale * 10f64.powf(3.0 - 6.0 * k as f64 / 120.0))
-        .find(|&w| (kp.abs() + ki.abs() / w) * plant.eval(C::new(0.0, w)).norm() >= LOOP_GAIN)
-        .unwrap_or(scale)
+/// (the plant's scale if it never falls that low). |G| on the grid is
+/// tabulated once per sweep.
+struct LoopBand {
+    scale: f64,
+    /// (ω, |G(jω)|), from the highest ω down.
+    gains: Vec<(f64, f64)>,
+}
+
+impl LoopBand {
+    fn new(plant: &Plant) -> Self {
+        let scale = plant.frequency_scale();
+        let gains = (0..=120)
+            .map(|k| {
+                let w = scale * 10f64.powf(3.0 - 6.0 * k as f64 / 120.0);
+                (w, plant.eval(C::new(0.0, w)).norm())
+            })
+            .collect();
+        LoopBand { scale, gains }
+    }
+
+    fn of(&self, kp: f64, ki: f64) -> f64 {
+        self.gains
+            .iter()
+            .find(|&&(w, g)| (kp.abs() + ki.abs() / w) * g >= LOOP_GAIN)
+            .map_or(self.scale, |&(w, _)| w)
+    }
 }
 
 /// Loop gains below this are not resolved (their roots' residues are small).
@@ -1023,6 +1052,7 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
         .filter(|t| t.is_finite())
         .fold(0.0, f64::max);
     let sim = Simulator { plant, band };
+    let loop_band = plant.has_delay().then(|| LoopBand::new(plant));
     let mut out = vec![Metrics::default(); kp.len()];
     let mut failed = false;
     for (i, (o, &(stable, a, speed))) in out.iter_mut().zip(&roots).enumerate() {
@@ -1041,11 +1071,11 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
         if speed > 0.0 {
             h = h.min(ANGLE / speed);
         }
-        if plant.has_delay() {
+        if let Some(band) = &loop_band {
             // The chain of delay roots reaches up to where the loop gain
             // fades; with a long delay it decays as slowly as the dominant
             // roots, beyond the Padé model's reach.
-            h = h.min(ANGLE / loop_band(plant, kp[i], ki[i]));
+            h = h.min(ANGLE / band.of(kp[i], ki[i]));
         }
         if plant.has_delay() {
             h = plant.delay() / quantised(plant.delay() / h).min(MAX_LAG) as f64;
