@@ -5,11 +5,12 @@
 //! y_d = G S d is simulated; the reference response follows from it,
 //! y_r = C y_d = kp·y_d + ki·∫y_d, and the integral is the controller's own
 //! state. With a delay the plant's transition over one step is exact and
-//! shared by every controller: the delayed input on a step is the cubic
-//! Hermite interpolant of the stored controller output and its slope, so
-//! x_{k+1} = Φ x_k + Σ Γ_i q_i with q = (v_j, v'_j, v_{j+1}, v'_{j+1}),
-//! fourth order as in `sim`, a few dozen flops per step. Without a delay the
-//! loop is rational and each controller is discretised exactly once.
+//! shared by every controller: the delayed input on a step is the quintic
+//! Hermite interpolant of the stored controller output, its slope and its
+//! curvature (each one-sided: the kinks lie on samples), so
+//! x_{k+1} = Φ x_k + Σ Γ_i q_i with q = (v_j, v'_j, v''_j, v''_{j+1},
+//! v'_{j+1}, v_{j+1}), sixth order, a few dozen flops per step. Without a
+//! delay the loop is rational and each controller is discretised exactly once.
 use crate::charpoly::CharPoly;
 use crate::error::{Error, Result};
 use crate::plant::Plant;
@@ -95,6 +96,18 @@ struct Seg {
 const ROOT_WIDTH: f64 = 1e-13;
 const ROOT_ITERATIONS: usize = 100;
 
+/// The quintic Hermite basis on [0, 1] (value, slope and curvature at 0,
+/// then curvature, slope and value at 1, as `Seg::basis` orders them):
+/// coefficients of θ⁰ … θ⁵.
+const QUINTIC: [[f64; 6]; 6] = [
+    [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
+    [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
+    [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
+    [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
+    [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+];
+
 /// Gauss–Legendre nodes and weights on [0, 1]: exact for quintics.
 const GAUSS: [(f64, f64); 3] = [
     (0.112_701_665_379_258_3, 5.0 / 18.0),
@@ -116,28 +129,23 @@ impl Seg {
         ]
     }
 
+    /// Monomial coefficients in θ.
+    fn coefficients(&self) -> [f64; 6] {
+        let b = self.basis();
+        std::array::from_fn(|k| (0..6).map(|q| b[q] * QUINTIC[q][k]).sum())
+    }
+
     fn at(&self, t: f64) -> f64 {
-        let [p0, m0, a0, a1, m1, p1] = self.basis();
-        let (t2, t3) = (t * t, t * t * t);
-        let (t4, t5) = (t3 * t, t3 * t2);
-        p0 * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
-            + m0 * (t - 6.0 * t3 + 8.0 * t4 - 3.0 * t5)
-            + a0 * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5)
-            + a1 * 0.5 * (t3 - 2.0 * t4 + t5)
-            + m1 * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5)
-            + p1 * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
+        self.coefficients()
+            .iter()
+            .rev()
+            .fold(0.0, |acc, c| acc * t + c)
     }
 
     /// d/dθ of `at`.
     fn slope(&self, t: f64) -> f64 {
-        let [p0, m0, a0, a1, m1, p1] = self.basis();
-        let (t2, t3, t4) = (t * t, t * t * t, t * t * t * t);
-        p0 * (-30.0 * t2 + 60.0 * t3 - 30.0 * t4)
-            + m0 * (1.0 - 18.0 * t2 + 32.0 * t3 - 15.0 * t4)
-            + a0 * (t - 4.5 * t2 + 6.0 * t3 - 2.5 * t4)
-            + a1 * (1.5 * t2 - 4.0 * t3 + 2.5 * t4)
-            + m1 * (-12.0 * t2 + 28.0 * t3 - 15.0 * t4)
-            + p1 * (30.0 * t2 - 60.0 * t3 + 30.0 * t4)
+        let c = self.coefficients();
+        (1..6).rev().fold(0.0, |acc, k| acc * t + k as f64 * c[k])
     }
 
     /// The θ in (θ0, θ1) where g changes sign from its sign at θ0, to a
@@ -511,15 +519,17 @@ impl Tracker {
     }
 }
 
-/// The shared one-step maps of the plant with a delayed, cubic input.
+/// The shared one-step maps of the plant with a delayed, quintic input.
 struct DelayStep {
     n: usize,
     phi: Vec<f64>,
-    /// Γ for (v0, s0, v1, s1), each of length n.
-    gam: [Vec<f64>; 4],
-    /// ∫ y dt over the step: row on x, and on (v0, s0, v1, s1).
+    /// Γ for the input's quintic Hermite data on the step (value, slope
+    /// and curvature at its start, then curvature, slope and value at its
+    /// end, as `Seg::basis` orders them), each of length n.
+    gam: [Vec<f64>; 6],
+    /// ∫ y dt over the step: row on x, and on the input's data.
     int_x: Vec<f64>,
-    int_q: [f64; 4],
+    int_q: [f64; 6],
     c: Vec<f64>,
     ca: Vec<f64>,
     ca2: Vec<f64>,
@@ -533,9 +543,9 @@ impl DelayStep {
         // Strictly proper with a delay (a biproper one is refused by Plant).
         let (a, b, c, _) = realise(plant);
         let n = a.nrows();
-        // [x; ∫y; η0..η3]' with w = η0 and η_m' = η_{m+1}: the input is
-        // the polynomial Σ a_m t^m/m!, and exp gives x(h), ∫y on it.
-        let size = n + 5;
+        // [x; ∫y; η0..η5]' with w = η0 and η_m' = η_{m+1}: the input is
+        // the polynomial Σ η_m(0) t^m/m!, and exp gives x(h), ∫y on it.
+        let size = n + 7;
         let mut m = DMatrix::zeros(size, size);
         for i in 0..n {
             for j in 0..n {
@@ -544,20 +554,21 @@ impl DelayStep {
             m[(i, n + 1)] = b[i];
             m[(n, i)] = c[i];
         }
-        for k in 0..3 {
+        for k in 0..5 {
             m[(n + 1 + k, n + 2 + k)] = 1.0;
         }
         let e = (m * h).exp();
-        // Hermite (v0, s0, v1, s1) -> monomial coefficients (a0..a3).
-        let (h2, h3) = (h * h, h * h * h);
-        let basis = [
-            [1.0, 0.0, -6.0 / h2, 12.0 / h3],
-            [0.0, 1.0, -4.0 / h, 6.0 / h2],
-            [0.0, 0.0, 6.0 / h2, -12.0 / h3],
-            [0.0, 0.0, -2.0 / h, 6.0 / h2],
-        ];
+        // Datum q, scaled as in `Seg::basis`, gives η_k(0) = k!/h^k times
+        // its basis function's θ^k coefficient.
+        let scale = [1.0, h, h * h, h * h, h, 1.0];
+        let factorial = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0];
         let col = |row: usize, q: usize| -> f64 {
-            (0..4).map(|k| basis[q][k] * e[(row, n + 1 + k)]).sum()
+            (0..6)
+                .map(|k| {
+                    let eta = QUINTIC[q][k] * scale[q] * factorial[k] / h.powi(k as i32);
+                    eta * e[(row, n + 1 + k)]
+                })
+                .sum()
         };
         let gam = std::array::from_fn(|q| (0..n).map(|i| col(i, q)).collect());
         let int_q = std::array::from_fn(|q| col(n, q));
@@ -592,8 +603,9 @@ impl DelayStep {
 struct Scratch {
     x: Vec<f64>,
     nx: Vec<f64>,
-    v: Vec<f64>,
-    dv: Vec<f64>,
+    /// The controller output plus the load at each sample of the last
+    /// delay: v, v' after and before, v'' after and before.
+    v: Vec<[f64; 5]>,
     maps: Vec<(usize, DelayStep)>,
 }
 
@@ -628,12 +640,9 @@ fn run_delay<const N: usize>(
     sc.x.resize(n, 0.0);
     sc.nx.resize(n, 0.0);
     sc.v.clear();
-    sc.v.resize(ring, 0.0);
-    sc.dv.clear();
-    sc.dv.resize(ring, 0.0);
+    sc.v.resize(ring, [0.0; 5]);
     let mut zeta = 0.0; // ∫y; the controller's integral state is -zeta.
-    let mut dv_kink = 0.0;
-    // The delayed input and its slope just before t_k (the last step's end).
+                        // The delayed input and its slope just before t_k (the last step's end).
     let (mut w_left, mut dw_left) = (0.0, 0.0);
     let dot = |r: &[f64], x: &[f64]| r[..n].iter().zip(&x[..n]).map(|(a, b)| a * b).sum::<f64>();
     let (c, ca, ca2, int_x) = (&st.c[..n], &st.ca[..n], &st.ca2[..n], &st.int_x[..n]);
@@ -649,7 +658,7 @@ fn run_delay<const N: usize>(
         let ca2x = dot(ca2, &sc.x);
         // The plant sees v(t - τ): rest before the step, v(0+) from t = τ on.
         let (w0, dw0) = if k >= lag {
-            (sc.v[old], sc.dv[old])
+            (sc.v[old][0], sc.v[old][1])
         } else {
             (0.0, 0.0)
         };
@@ -658,13 +667,16 @@ fn run_delay<const N: usize>(
         let left = cax + st.cb * w_left;
         let right2 = ca2x + st.cab * w0 + st.cb * dw0;
         let left2 = ca2x + st.cab * w_left + st.cb * dw_left;
-        // u = -kp y + ki z, z = -ζ; v = u + d; v' = -kp y' - ki y.
-        sc.v[now] = -kp * y - ki * zeta + 1.0;
-        sc.dv[now] = -kp * right - ki * y;
-        if k == lag {
-            // v' just before τ, where the plant still saw rest.
-            dv_kink = -kp * left - ki * y;
-        }
+        // u = -kp y + ki z, z = -ζ; v = u + d; v' = -kp y' - ki y,
+        // v'' = -kp y'' - ki y', each side of t_k (they differ at kinks,
+        // which lie on samples: multiples of the delay).
+        sc.v[now] = [
+            -kp * y - ki * zeta + 1.0,
+            -kp * right - ki * y,
+            -kp * left - ki * y,
+            -kp * right2 - ki * right,
+            -kp * left2 - ki * left,
+        ];
         visit(
             k,
             Sample {
@@ -682,21 +694,18 @@ fn run_delay<const N: usize>(
             break;
         }
         let q = if k >= lag {
-            let s1 = if k + 1 == 2 * lag {
-                dv_kink
-            } else {
-                sc.dv[next]
-            };
-            [sc.v[old], sc.dv[old], sc.v[next], s1]
+            let ([v0, s0, _, c0, _], [v1, _, s1, _, c1]) = (sc.v[old], sc.v[next]);
+            [v0, s0, c0, c1, s1, v1]
         } else {
-            [0.0; 4]
+            [0.0; 6]
         };
-        (w_left, dw_left) = (q[2], q[3]);
+        (w_left, dw_left) = (q[5], q[4]);
         for i in 0..n {
             let row = &phi[i * n..(i + 1) * n];
             // The input's part does not wait for x: off the critical path.
-            let input =
-                (gam[0][i] * q[0] + gam[1][i] * q[1]) + (gam[2][i] * q[2] + gam[3][i] * q[3]);
+            let input = (gam[0][i] * q[0] + gam[1][i] * q[1])
+                + (gam[2][i] * q[2] + gam[3][i] * q[3])
+                + (gam[4][i] * q[4] + gam[5][i] * q[5]);
             sc.nx[i] = dot(row, &sc.x) + input;
         }
         zeta += dot(int_x, &sc.x) + st.int_q.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>();
@@ -1127,7 +1136,7 @@ mod tests {
         let m = time_sweep(&p, &[1.0], &[1.0], timing(Some(12.0), 300)).unwrap();
         let m = m[0];
         assert!(m.stable && (m.horizon - 12.0).abs() < 1e-9);
-        // Cubic interpolation within a step of 0.04: error ~ h^4.
+        // Quintic segments within a step of 0.04.
         assert!((m.settling_time - 50f64.ln()).abs() < 1e-7, "{m:?}");
         assert!((m.rise_time - 9f64.ln()).abs() < 1e-7);
         assert!(m.overshoot.abs() < 1e-12);
