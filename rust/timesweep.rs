@@ -388,7 +388,7 @@ impl Extreme {
 #[derive(Debug, Clone, Copy)]
 struct Tracker {
     /// Final value and band half-width (None: `band` times the running
-    /// peak of |y|, the load's recovery).
+    /// peak of |y| refined between samples, the load's recovery).
     fin: f64,
     lim: Option<f64>,
     band: f64,
@@ -397,7 +397,6 @@ struct Tracker {
     levels: Option<[f64; 2]>,
     /// Track the minimum as well (for the peak of |y|).
     two_sided: bool,
-    peak: f64,
     hi: Extreme,
     lo: Extreme,
     /// The step of the last exit from the band, and where in it the
@@ -417,7 +416,6 @@ impl Tracker {
             h,
             levels: None,
             two_sided: false,
-            peak: 0.0,
             hi: Extreme::new(),
             lo: Extreme::new(),
             out_seg: None,
@@ -428,7 +426,7 @@ impl Tracker {
     }
 
     fn limit(&self) -> f64 {
-        self.lim.unwrap_or(self.band * self.peak)
+        self.lim.unwrap_or_else(|| self.band * self.refined_peak())
     }
 
     /// Samples k0, k0 + 1, …: `pts[0]` is the previous chunk's last (or
@@ -436,19 +434,17 @@ impl Tracker {
     fn feed(&mut self, k0: usize, pts: &[Point]) {
         let (fin, h, n) = (self.fin, self.h, pts.len());
         let seg = |j: usize| pts[j - 1].seg(&pts[j], (k0 + j - 1) as f64 * h, h);
-        if k0 == 0 {
-            self.peak = pts[0].y.abs();
-            self.out_at_end = (pts[0].y - fin).abs() > self.limit();
-        }
         self.hi.feed(k0, pts, 1.0, seg);
         if self.two_sided {
             self.lo.feed(k0, pts, -1.0, seg);
         }
-        // With a running limit, the chunk is judged by its peak at the end:
-        // a new peak lies out of the band, so the last exit comes after it,
-        // where the running limit is that peak's.
-        self.peak = pts[1..].iter().fold(self.peak, |m, p| m.max(p.y.abs()));
+        // With a running limit, the chunk is judged by its peak at the end,
+        // as the exit is found: a new peak lies out of the band, so the last
+        // exit comes after it, where the running limit is that peak's.
         let lim = self.limit();
+        if k0 == 0 {
+            self.out_at_end = (pts[0].y - fin).abs() > lim;
+        }
         let last_out = (1..n)
             .rev()
             .find(|&j| (pts[j].y - fin).abs() > lim)
@@ -504,9 +500,7 @@ impl Tracker {
         if self.out_at_end {
             return f64::INFINITY;
         }
-        // A running limit ends at the peak refined between samples.
-        let lim = self.lim.unwrap_or(self.band * self.refined_peak());
-        let fin = self.fin;
+        let (lim, fin) = (self.limit(), self.fin);
         match self.out_seg {
             None => 0.0,
             Some((s, theta)) => s.crossing(theta, |y| (y - fin).abs() - lim),
@@ -873,7 +867,7 @@ impl Simulator<'_> {
             lt.feed(k0, &load);
         });
         if fd0 != 0.0 {
-            let mut again = Tracker::new(fd0, Some(band * lt.peak), band, h);
+            let mut again = Tracker::new(fd0, Some(band * lt.refined_peak()), band, h);
             again.two_sided = true;
             self.chunks(kp, ki, (h, steps), bufs, |k0, samples| {
                 loads(&mut load, samples);
@@ -1265,6 +1259,20 @@ mod tests {
         let s = seg(2, 1.01, 1.0, 1.01, -1.0);
         assert!(exit > 1.5 && exit < 2.0, "{exit}");
         assert!((s.at(exit - 1.0) - 1.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_load_band_follows_the_refined_peak() {
+        // The load's band is 2 % of its peak refined between samples. Judged
+        // by the sample peak instead, a sample just inside the refined band
+        // counted as out, and the recovery came out at a sample: 72.21 for
+        // 70.03 at the default steps.
+        let p = Plant::new(&[1.0], &[1.0, 3.5, 3.5, 1.0], 0.0).unwrap();
+        let (kp, ki) = (4.975609717575002, 2.4649389042054324);
+        let run = |steps| time_sweep(&p, &[kp], &[ki], timing(Some(120.0), steps)).unwrap()[0];
+        let (coarse, fine) = (run(200), run(40000));
+        let (got, want) = (coarse.load_recovery_time, fine.load_recovery_time);
+        assert!((got - want).abs() < 1e-7 * want, "{got} {want}");
     }
 
     #[test]
