@@ -264,7 +264,7 @@ impl Seg {
     fn abs_integral(&self) -> f64 {
         if self.y0 * self.y1 > 0.0 {
             let [p0, m0, a0, a1, m1, p1] = self.basis();
-            let i = (p0 + p1) / 2.0 + (m0 - m1) / 10.0 + (a0 + a1) / 120.0;
+            let i = (p0 + p1) * 0.5 + (m0 - m1) * 0.1 + (a0 + a1) * (1.0 / 120.0);
             return (self.h * i).abs();
         }
         let mut cuts = vec![0.0];
@@ -645,7 +645,7 @@ fn run_delay<const N: usize>(
     // Ring slots of t_k, t_{k-lag} and t_{k-lag+1} (ring = lag + 1), kept
     // without a division per step.
     let mut now = 0;
-    for k in 0..=steps {
+    for k in 0..steps + 1 {
         let (old, next) = (wrap(now + 1), wrap(now + 2));
         let y = dot(c, &sc.x);
         let cax = dot(ca, &sc.x);
