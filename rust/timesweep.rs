@@ -108,6 +108,23 @@ const QUINTIC: [[f64; 6]; 6] = [
     [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
 ];
 
+/// A step's quintic in θ ∈ [0, 1]: coefficients of θ⁰ … θ⁵.
+#[derive(Debug, Clone, Copy)]
+struct Quintic([f64; 6]);
+
+impl Quintic {
+    fn at(&self, t: f64) -> f64 {
+        self.0.iter().rev().fold(0.0, |acc, c| acc * t + c)
+    }
+
+    /// d/dθ of `at`.
+    fn slope(&self, t: f64) -> f64 {
+        (1..6)
+            .rev()
+            .fold(0.0, |acc, k| acc * t + k as f64 * self.0[k])
+    }
+}
+
 /// Gauss–Legendre nodes and weights on [0, 1]: exact for quintics.
 const GAUSS: [(f64, f64); 3] = [
     (0.112_701_665_379_258_3, 5.0 / 18.0),
@@ -129,23 +146,12 @@ impl Seg {
         ]
     }
 
-    /// Monomial coefficients in θ.
-    fn coefficients(&self) -> [f64; 6] {
+    /// The quintic in θ, by its monomial coefficients (once per search).
+    fn quintic(&self) -> Quintic {
         let b = self.basis();
-        std::array::from_fn(|k| (0..6).map(|q| b[q] * QUINTIC[q][k]).sum())
-    }
-
-    fn at(&self, t: f64) -> f64 {
-        self.coefficients()
-            .iter()
-            .rev()
-            .fold(0.0, |acc, c| acc * t + c)
-    }
-
-    /// d/dθ of `at`.
-    fn slope(&self, t: f64) -> f64 {
-        let c = self.coefficients();
-        (1..6).rev().fold(0.0, |acc, k| acc * t + k as f64 * c[k])
+        Quintic(std::array::from_fn(|k| {
+            (0..6).map(|q| b[q] * QUINTIC[q][k]).sum()
+        }))
     }
 
     /// The θ in (θ0, θ1) where g changes sign from its sign at θ0, to a
@@ -194,7 +200,8 @@ impl Seg {
     /// The time in (θ0·h, h) after t0 where g(y) changes sign (it has one
     /// sign at θ0, the other at the end).
     fn crossing(&self, theta0: f64, g: impl Fn(f64) -> f64) -> f64 {
-        self.t0 + Seg::root(theta0, 1.0, |t| g(self.at(t))) * self.h
+        let q = self.quintic();
+        self.t0 + Seg::root(theta0, 1.0, |t| g(q.at(t))) * self.h
     }
 
     /// Where `f` changes sign inside (0, 1), on four subintervals: a step
@@ -242,8 +249,9 @@ impl Seg {
         } else {
             (1.0, self.y1)
         };
-        Seg::sign_changes(|t| self.slope(t))
-            .map(|t| (t, self.at(t)))
+        let q = self.quintic();
+        Seg::sign_changes(|t| q.slope(t))
+            .map(|t| (t, q.at(t)))
             .fold(ends, |best, c| if c.1 > best.1 { c } else { best })
     }
 
@@ -268,15 +276,13 @@ impl Seg {
             return (self.h * i).abs();
         }
         let mut cuts = vec![0.0];
-        cuts.extend(Seg::sign_changes(|t| self.at(t)));
+        let q = self.quintic();
+        cuts.extend(Seg::sign_changes(|t| q.at(t)));
         cuts.push(1.0);
         cuts.windows(2)
             .map(|w| {
                 let len = w[1] - w[0];
-                let i: f64 = GAUSS
-                    .iter()
-                    .map(|(x, wt)| wt * self.at(w[0] + x * len))
-                    .sum();
+                let i: f64 = GAUSS.iter().map(|(x, wt)| wt * q.at(w[0] + x * len)).sum();
                 (i * len).abs()
             })
             .sum::<f64>()
@@ -591,15 +597,9 @@ impl DelayStep {
     }
 }
 
-/// One thread's scratch: state, the controller output's history, and the
-/// plant's step maps by steps per delay.
+/// One thread's scratch: the plant's step maps by steps per delay.
 #[derive(Default)]
 struct Scratch {
-    x: Vec<f64>,
-    nx: Vec<f64>,
-    /// The controller output plus the load at each sample of the last
-    /// delay: v, v' after and before, v'' after and before.
-    v: Vec<[f64; 5]>,
     maps: Vec<(usize, DelayStep)>,
 }
 
@@ -607,73 +607,95 @@ struct Scratch {
 /// whatever the number of steps.
 const CHUNK: usize = 2048;
 
-/// One thread's buffers: the simulation's scratch, and a chunk of samples.
+/// Controllers simulated together when they share a step: the state, the
+/// history and the step's arithmetic are laid out lane by lane, so the
+/// compiler vectorises them.
+const LANES: usize = 4;
+
+/// Longest delay, in steps, simulated in lanes (the history of each lane
+/// is five samples a step).
+const LANE_LAG: usize = 1 << 14;
+
+/// One thread's buffers: the simulation's scratch, and a chunk of samples
+/// per lane.
 #[derive(Default)]
 struct Buffers {
     sim: Scratch,
-    samples: Vec<Sample>,
+    samples: [Vec<Sample>; LANES],
     load: Vec<Point>,
     reference: Vec<Point>,
 }
 
-/// One controller's load response (d = 1 at the plant input, r = 0) with
-/// the delay, fed sample by sample to `visit`. `N` is the plant's order
-/// when fixed at compile time, so the few-flop loops over the state unroll
-/// (0: the order is read at run time).
-fn run_delay<const N: usize>(
+/// The load responses (d = 1 at the plant input, r = 0) of L controllers
+/// with the delay, advanced together and fed sample by sample to `visit`.
+/// `N` is the plant's order when fixed at compile time, so the few-flop
+/// loops over the state unroll (0: the order is read at run time).
+// Inlined, so the AVX2 build compiles it for AVX2.
+#[inline(always)]
+fn run_delay<const N: usize, const L: usize>(
     st: &DelayStep,
-    kp: f64,
-    ki: f64,
+    kp: [f64; L],
+    ki: [f64; L],
     steps: usize,
-    sc: &mut Scratch,
-    mut visit: impl FnMut(usize, Sample),
+    mut visit: impl FnMut(usize, &[Sample; L]),
 ) {
     let (n, lag) = (if N > 0 { N } else { st.n }, st.lag);
     let ring = lag + 1;
-    sc.x.clear();
-    sc.x.resize(n, 0.0);
-    sc.nx.resize(n, 0.0);
-    sc.v.clear();
-    sc.v.resize(ring, [0.0; 5]);
-    let mut zeta = 0.0; // ∫y; the controller's integral state is -zeta.
-                        // The delayed input and its slope just before t_k (the last step's end).
-    let (mut w_left, mut dw_left) = (0.0, 0.0);
-    let dot = |r: &[f64], x: &[f64]| r[..n].iter().zip(&x[..n]).map(|(a, b)| a * b).sum::<f64>();
+    let mut x = vec![[0.0; L]; n];
+    let mut nx = x.clone();
+    // The controller output plus the load at each sample of the last delay:
+    // v, v' after and before, v'' after and before.
+    let mut v = vec![[[0.0; L]; 5]; ring];
+    let mut zeta = [0.0; L]; // ∫y; the controller's integral state is -zeta.
+                             // The delayed input and its slope just before t_k (the last step's end).
+    let (mut w_left, mut dw_left) = ([0.0; L], [0.0; L]);
     let (c, ca, ca2, int_x) = (&st.c[..n], &st.ca[..n], &st.ca2[..n], &st.int_x[..n]);
     let (phi, gam) = (&st.phi[..n * n], st.gam.each_ref().map(|g| &g[..n]));
+    let dot = |r: &[f64], x: &[[f64; L]]| {
+        let mut out = [0.0; L];
+        for (a, xi) in r.iter().zip(&x[..n]) {
+            for l in 0..L {
+                out[l] += a * xi[l];
+            }
+        }
+        out
+    };
     let wrap = |i: usize| if i >= ring { i - ring } else { i };
     // Ring slots of t_k, t_{k-lag} and t_{k-lag+1} (ring = lag + 1), kept
     // without a division per step.
     let mut now = 0;
+    let mut samples = [Sample::default(); L];
     for k in 0..steps + 1 {
         let (old, next) = (wrap(now + 1), wrap(now + 2));
-        let y = dot(c, &sc.x);
-        let cax = dot(ca, &sc.x);
-        let ca2x = dot(ca2, &sc.x);
+        let (y, cax, ca2x) = (dot(c, &x), dot(ca, &x), dot(ca2, &x));
         // The plant sees v(t - τ): rest before the step, v(0+) from t = τ on.
         let (w0, dw0) = if k >= lag {
-            (sc.v[old][0], sc.v[old][1])
+            (v[old][0], v[old][1])
         } else {
-            (0.0, 0.0)
+            ([0.0; L], [0.0; L])
         };
-        // y' = c(Ax + Bw), y'' = cA²x + cAB w + cB w'.
-        let right = cax + st.cb * w0;
-        let left = cax + st.cb * w_left;
-        let right2 = ca2x + st.cab * w0 + st.cb * dw0;
-        let left2 = ca2x + st.cab * w_left + st.cb * dw_left;
-        // u = -kp y + ki z, z = -ζ; v = u + d; v' = -kp y' - ki y,
-        // v'' = -kp y'' - ki y', each side of t_k (they differ at kinks,
-        // which lie on samples: multiples of the delay).
-        sc.v[now] = [
-            -kp * y - ki * zeta + 1.0,
-            -kp * right - ki * y,
-            -kp * left - ki * y,
-            -kp * right2 - ki * right,
-            -kp * left2 - ki * left,
-        ];
-        visit(
-            k,
-            Sample {
+        let mut out = [[0.0; L]; 5];
+        for l in 0..L {
+            let (kp, ki, y) = (kp[l], ki[l], y[l]);
+            // y' = c(Ax + Bw), y'' = cA²x + cAB w + cB w'.
+            let right = cax[l] + st.cb * w0[l];
+            let left = cax[l] + st.cb * w_left[l];
+            let right2 = ca2x[l] + st.cab * w0[l] + st.cb * dw0[l];
+            let left2 = ca2x[l] + st.cab * w_left[l] + st.cb * dw_left[l];
+            // u = -kp y + ki z, z = -ζ; v = u + d; v' = -kp y' - ki y,
+            // v'' = -kp y'' - ki y', each side of t_k (they differ at kinks,
+            // which lie on samples: multiples of the delay).
+            let here = [
+                -kp * y - ki * zeta[l] + 1.0,
+                -kp * right - ki * y,
+                -kp * left - ki * y,
+                -kp * right2 - ki * right,
+                -kp * left2 - ki * left,
+            ];
+            for (o, h) in out.iter_mut().zip(here) {
+                o[l] = h;
+            }
+            samples[l] = Sample {
                 load: Point {
                     y,
                     right,
@@ -681,31 +703,73 @@ fn run_delay<const N: usize>(
                     right2,
                     left2,
                 },
-                integral: zeta,
-            },
-        );
+                integral: zeta[l],
+            };
+        }
+        v[now] = out;
+        visit(k, &samples);
         if k == steps {
             break;
         }
         let q = if k >= lag {
-            let ([v0, s0, _, c0, _], [v1, _, s1, _, c1]) = (sc.v[old], sc.v[next]);
+            let ([v0, s0, _, c0, _], [v1, _, s1, _, c1]) = (v[old], v[next]);
             [v0, s0, c0, c1, s1, v1]
         } else {
-            [0.0; 6]
+            [[0.0; L]; 6]
         };
         (w_left, dw_left) = (q[5], q[4]);
         for i in 0..n {
             let row = &phi[i * n..(i + 1) * n];
-            // The input's part does not wait for x: off the critical path.
-            let input = (gam[0][i] * q[0] + gam[1][i] * q[1])
-                + (gam[2][i] * q[2] + gam[3][i] * q[3])
-                + (gam[4][i] * q[4] + gam[5][i] * q[5]);
-            sc.nx[i] = dot(row, &sc.x) + input;
+            let mut input = [0.0; L];
+            for l in 0..L {
+                // The input's part does not wait for x: off the critical path.
+                input[l] = (gam[0][i] * q[0][l] + gam[1][i] * q[1][l])
+                    + (gam[2][i] * q[2][l] + gam[3][i] * q[3][l])
+                    + (gam[4][i] * q[4][l] + gam[5][i] * q[5][l]);
+            }
+            let state = dot(row, &x);
+            for l in 0..L {
+                nx[i][l] = state[l] + input[l];
+            }
         }
-        zeta += dot(int_x, &sc.x) + st.int_q.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>();
-        std::mem::swap(&mut sc.x, &mut sc.nx);
+        let integral = dot(int_x, &x);
+        for l in 0..L {
+            let input: f64 = st.int_q.iter().zip(&q).map(|(a, b)| a * b[l]).sum();
+            zeta[l] += integral[l] + input;
+        }
+        std::mem::swap(&mut x, &mut nx);
         now = wrap(now + 1);
     }
+}
+
+/// `run_delay`, on AVX2 (four lanes in one register) when the CPU has it.
+/// Without FMA the arithmetic is the same operations in the same order, so
+/// every CPU gives the same bits.
+fn lanes<const N: usize, const L: usize>(
+    st: &DelayStep,
+    kp: [f64; L],
+    ki: [f64; L],
+    steps: usize,
+    visit: impl FnMut(usize, &[Sample; L]),
+) {
+    #[cfg(target_arch = "x86_64")]
+    if L > 1 && std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the feature the function was compiled for is present.
+        return unsafe { run_delay_avx2::<N, L>(st, kp, ki, steps, visit) };
+    }
+    run_delay::<N, L>(st, kp, ki, steps, visit)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_delay_avx2<const N: usize, const L: usize>(
+    st: &DelayStep,
+    kp: [f64; L],
+    ki: [f64; L],
+    steps: usize,
+    visit: impl FnMut(usize, &[Sample; L]),
+) {
+    run_delay::<N, L>(st, kp, ki, steps, visit)
 }
 
 /// One controller's load response without a delay: the closed loop
@@ -767,77 +831,66 @@ struct Simulator<'a> {
     band: f64,
 }
 
-impl Simulator<'_> {
-    /// The load response over `steps` steps of `h` (with a delay, h divides it).
-    fn run(
-        &self,
-        kp: f64,
-        ki: f64,
-        (h, steps): (f64, usize),
-        sc: &mut Scratch,
-        visit: impl FnMut(usize, Sample),
-    ) {
-        if !self.plant.has_delay() {
-            return run_rational(self.plant, kp, ki, h, steps, visit);
-        }
-        let lag = (self.plant.delay() / h).round() as usize;
-        let at = match sc.maps.iter().position(|(m, _)| *m == lag) {
-            Some(at) => at,
-            None => {
-                sc.maps.push((lag, DelayStep::new(self.plant, h, lag)));
-                sc.maps.len() - 1
-            }
-        };
-        // The map leaves the cache while it runs: the history needs `sc` too.
-        let (m, st) = sc.maps.swap_remove(at);
-        match st.n {
-            1 => run_delay::<1>(&st, kp, ki, steps, sc, visit),
-            2 => run_delay::<2>(&st, kp, ki, steps, sc, visit),
-            3 => run_delay::<3>(&st, kp, ki, steps, sc, visit),
-            4 => run_delay::<4>(&st, kp, ki, steps, sc, visit),
-            _ => run_delay::<0>(&st, kp, ki, steps, sc, visit),
-        }
-        sc.maps.push((m, st));
-    }
+/// One controller's trackers, fed chunk by chunk.
+struct Measurer {
+    kp: f64,
+    ki: f64,
+    h: f64,
+    steps: usize,
+    fr: f64,
+    fd: f64,
+    scale: f64,
+    rt: Tracker,
+    lt: Tracker,
+}
 
-    /// The load response in chunks of samples, each beginning with the
-    /// previous chunk's last: `feed(k0, samples)`, sample k0 first.
-    fn chunks(
-        &self,
-        kp: f64,
-        ki: f64,
-        (h, steps): (f64, usize),
-        bufs: &mut Buffers,
-        mut feed: impl FnMut(usize, &[Sample]),
-    ) {
-        let samples = &mut bufs.samples;
-        samples.clear();
-        let mut k0 = 0;
-        self.run(kp, ki, (h, steps), &mut bufs.sim, |k, s| {
-            samples.push(s);
-            if samples.len() == CHUNK || k == steps {
-                feed(k0, samples);
-                k0 = k;
-                samples.drain(..samples.len() - 1);
-            }
-        });
-    }
-
-    /// Both responses' measures, simulated over `steps` steps of `h`.
-    fn measure(&self, kp: f64, ki: f64, (h, steps): (f64, usize), bufs: &mut Buffers) -> Metrics {
-        let band = self.band;
-        let (fr, fd) = final_values(self.plant, kp, ki);
+impl Measurer {
+    fn new(sim: &Simulator, kp: f64, ki: f64, (h, steps): (f64, usize)) -> Self {
+        let band = sim.band;
+        let (fr, fd) = final_values(sim.plant, kp, ki);
         // The reference is measured relative to its final value, as in
         // `step_response`; without a nonzero one there is nothing to settle to.
-        let settles = fr.is_finite() && fr != 0.0;
-        let scale = if settles { 1.0 / fr } else { 0.0 };
+        let scale = if fr.is_finite() && fr != 0.0 {
+            1.0 / fr
+        } else {
+            0.0
+        };
         let mut rt = Tracker::new(1.0, Some(band), band, h);
         rt.levels = Some([0.1, 0.9]);
         // The load's band follows its peak. With a nonzero final value (P
         // control) the peak's exit rule does not hold: a second pass.
-        let fd0 = if fd.is_finite() { fd } else { 0.0 };
-        let mut lt = Tracker::new(fd0, None, band, h);
+        let mut lt = Tracker::new(Measurer::load_final(fd), None, band, h);
         lt.two_sided = true;
+        Measurer {
+            kp,
+            ki,
+            h,
+            steps,
+            fr,
+            fd,
+            scale,
+            rt,
+            lt,
+        }
+    }
+
+    fn load_final(fd: f64) -> f64 {
+        if fd.is_finite() {
+            fd
+        } else {
+            0.0
+        }
+    }
+
+    /// The chunk of samples from sample k0; `load` and `refs` are scratch.
+    fn feed(
+        &mut self,
+        k0: usize,
+        samples: &[Sample],
+        load: &mut Vec<Point>,
+        refs: &mut Vec<Point>,
+    ) {
+        let (kp, ki, scale) = (self.kp, self.ki, self.scale);
         // The reference from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
         // y_r'' = kp y_d'' + ki y_d').
         let reference = |s: &Sample| {
@@ -851,33 +904,33 @@ impl Simulator<'_> {
                 left2: r(p.left2, p.left),
             }
         };
-        let (mut load, mut refs) = (
-            std::mem::take(&mut bufs.load),
-            std::mem::take(&mut bufs.reference),
-        );
-        let loads = |load: &mut Vec<Point>, samples: &[Sample]| {
-            load.clear();
-            load.extend(samples.iter().map(|s| s.load));
-        };
-        self.chunks(kp, ki, (h, steps), bufs, |k0, samples| {
-            loads(&mut load, samples);
-            refs.clear();
-            refs.extend(samples.iter().map(reference));
-            rt.feed(k0, &refs);
-            lt.feed(k0, &load);
-        });
+        load.clear();
+        load.extend(samples.iter().map(|s| s.load));
+        refs.clear();
+        refs.extend(samples.iter().map(reference));
+        self.rt.feed(k0, refs);
+        self.lt.feed(k0, load);
+    }
+
+    fn finish(mut self, sim: &Simulator, bufs: &mut Buffers) -> Metrics {
+        let (fr, fd, h, steps) = (self.fr, self.fd, self.h, self.steps);
+        let fd0 = Measurer::load_final(fd);
         if fd0 != 0.0 {
-            let mut again = Tracker::new(fd0, Some(band * lt.refined_peak()), band, h);
+            let band = sim.band;
+            let mut again = Tracker::new(fd0, Some(band * self.lt.refined_peak()), band, h);
             again.two_sided = true;
-            self.chunks(kp, ki, (h, steps), bufs, |k0, samples| {
-                loads(&mut load, samples);
+            let mut load = std::mem::take(&mut bufs.load);
+            sim.chunks([self.kp], [self.ki], h, [steps], bufs, |_, k0, samples| {
+                load.clear();
+                load.extend(samples.iter().map(|s| s.load));
                 again.feed(k0, &load);
             });
-            lt = again;
+            bufs.load = load;
+            self.lt = again;
         }
-        (bufs.load, bufs.reference) = (load, refs);
+        let (rt, lt) = (&self.rt, &self.lt);
         let inf = f64::INFINITY;
-        let (settling_time, overshoot, rise_time) = if settles {
+        let (settling_time, overshoot, rise_time) = if self.scale != 0.0 {
             (
                 rt.last_exit(),
                 (rt.hi.refined() - 1.0).max(0.0) * 100.0,
@@ -899,6 +952,96 @@ impl Simulator<'_> {
             step: h,
             stable: true,
         }
+    }
+}
+
+impl Simulator<'_> {
+    /// The load responses of L controllers over `steps` steps of `h` (with
+    /// a delay, h divides it; without one, L is 1).
+    fn run<const L: usize>(
+        &self,
+        kp: [f64; L],
+        ki: [f64; L],
+        (h, steps): (f64, usize),
+        sc: &mut Scratch,
+        mut visit: impl FnMut(usize, &[Sample; L]),
+    ) {
+        if !self.plant.has_delay() {
+            debug_assert_eq!(L, 1);
+            return run_rational(self.plant, kp[0], ki[0], h, steps, |k, s| visit(k, &[s; L]));
+        }
+        let lag = (self.plant.delay() / h).round() as usize;
+        let at = match sc.maps.iter().position(|(m, _)| *m == lag) {
+            Some(at) => at,
+            None => {
+                sc.maps.push((lag, DelayStep::new(self.plant, h, lag)));
+                sc.maps.len() - 1
+            }
+        };
+        let st = &sc.maps[at].1;
+        match st.n {
+            1 => lanes::<1, L>(st, kp, ki, steps, visit),
+            2 => lanes::<2, L>(st, kp, ki, steps, visit),
+            3 => lanes::<3, L>(st, kp, ki, steps, visit),
+            4 => lanes::<4, L>(st, kp, ki, steps, visit),
+            _ => lanes::<0, L>(st, kp, ki, steps, visit),
+        }
+    }
+
+    /// The load responses of L controllers in chunks of samples, each
+    /// beginning with the previous chunk's last: `feed(lane, k0, samples)`,
+    /// sample k0 first, up to each lane's own steps.
+    fn chunks<const L: usize>(
+        &self,
+        kp: [f64; L],
+        ki: [f64; L],
+        h: f64,
+        steps: [usize; L],
+        bufs: &mut Buffers,
+        mut feed: impl FnMut(usize, usize, &[Sample]),
+    ) {
+        let samples = &mut bufs.samples;
+        samples.iter_mut().for_each(Vec::clear);
+        let mut k0 = [0; L];
+        let longest = steps.into_iter().max().unwrap_or(0);
+        self.run(kp, ki, (h, longest), &mut bufs.sim, |k, s| {
+            for l in 0..L {
+                if k > steps[l] {
+                    continue;
+                }
+                let buf = &mut samples[l];
+                buf.push(s[l]);
+                if buf.len() == CHUNK || k == steps[l] {
+                    feed(l, k0[l], buf);
+                    k0[l] = k;
+                    buf.drain(..buf.len() - 1);
+                }
+            }
+        });
+    }
+
+    /// Both responses' measures of L controllers sharing the step `h`,
+    /// each simulated over its own number of steps.
+    fn measure<const L: usize>(
+        &self,
+        kp: [f64; L],
+        ki: [f64; L],
+        h: f64,
+        steps: [usize; L],
+        bufs: &mut Buffers,
+    ) -> [Metrics; L] {
+        let mut lanes: [Measurer; L] =
+            std::array::from_fn(|l| Measurer::new(self, kp[l], ki[l], (h, steps[l])));
+        let (mut load, mut refs) = (
+            std::mem::take(&mut bufs.load),
+            std::mem::take(&mut bufs.reference),
+        );
+        self.chunks(kp, ki, h, steps, bufs, |l, k0, samples| {
+            lanes[l].feed(k0, samples, &mut load, &mut refs);
+        });
+        (bufs.load, bufs.reference) = (load, refs);
+        let mut lanes = lanes.into_iter();
+        std::array::from_fn(|_| lanes.next().unwrap().finish(self, bufs))
     }
 }
 
@@ -1096,16 +1239,55 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
             "a stable loop has no certified decay to derive a horizon from; pass one",
         ));
     }
-    out.par_iter_mut()
+    // The work: (controller, step, steps), in lanes of LANES controllers
+    // sharing a step where the delay allows, by step and then length so a
+    // lane seldom waits for a longer one.
+    let mut work: Vec<(usize, f64, usize)> = out
+        .iter()
         .enumerate()
-        .with_min_len(if kp.len() < 16 { usize::MAX } else { 1 })
-        .for_each_init(Buffers::default, |bufs, (i, o)| {
-            if o.step.is_finite() {
-                let h = o.step;
-                let n = ((o.horizon / h - 1e-9).ceil() as usize).clamp(1, MAX_STEPS);
-                *o = sim.measure(kp[i], ki[i], (h, n), bufs);
-            }
-        });
+        .filter(|(_, o)| o.step.is_finite())
+        .map(|(i, o)| {
+            let n = ((o.horizon / o.step - 1e-9).ceil() as usize).clamp(1, MAX_STEPS);
+            (i, o.step, n)
+        })
+        .collect();
+    work.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
+    let mut jobs: Vec<&[(usize, f64, usize)]> = Vec::new();
+    let mut rest = &work[..];
+    while let Some(&(_, h, _)) = rest.first() {
+        let lanes = plant.has_delay() && plant.delay() / h < LANE_LAG as f64;
+        let mut len = rest.iter().take_while(|w| w.1 == h).count();
+        if lanes && len >= LANES {
+            len = LANES;
+        } else {
+            len = 1;
+        }
+        let (job, tail) = rest.split_at(len);
+        jobs.push(job);
+        rest = tail;
+    }
+    let done: Vec<Vec<(usize, Metrics)>> = jobs
+        .par_iter()
+        .with_min_len(if work.len() < 16 { usize::MAX } else { 1 })
+        .map_init(Buffers::default, |bufs, job| {
+            let h = job[0].1;
+            let metrics: Vec<Metrics> = if job.len() == LANES {
+                let (p, i, n) = (
+                    std::array::from_fn(|l| kp[job[l].0]),
+                    std::array::from_fn(|l| ki[job[l].0]),
+                    std::array::from_fn(|l| job[l].2),
+                );
+                sim.measure::<LANES>(p, i, h, n, bufs).to_vec()
+            } else {
+                let (i, _, n) = job[0];
+                sim.measure([kp[i]], [ki[i]], h, [n], bufs).to_vec()
+            };
+            job.iter().map(|w| w.0).zip(metrics).collect()
+        })
+        .collect();
+    for (i, m) in done.into_iter().flatten() {
+        out[i] = m;
+    }
     Ok(out)
 }
 
@@ -1258,7 +1440,7 @@ mod tests {
         let exit = t.last_exit();
         let s = seg(2, 1.01, 1.0, 1.01, -1.0);
         assert!(exit > 1.5 && exit < 2.0, "{exit}");
-        assert!((s.at(exit - 1.0) - 1.02).abs() < 1e-12);
+        assert!((s.quintic().at(exit - 1.0) - 1.02).abs() < 1e-12);
     }
 
     #[test]
