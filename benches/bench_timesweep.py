@@ -12,8 +12,11 @@ On the CSTR with the exact delay, over a 400 s horizon, reference and load steps
 
 Ratios are controllers per second against controllers per second. Each
 method's settling time is compared with a fine solve (time_sweep, 20000 steps)
-on a few controllers, so speed is not bought with accuracy. --big N also runs
-an N x N sweep in a subprocess and reports its peak memory.
+on a few controllers, so speed is not bought with accuracy. Beside the fixed
+comparison, the numpy RK4 runs again with its step refined --refine times
+(delay/(16·refine)): its rate and error there, and the ratio at that setting,
+where time_sweep is still the more accurate. --big N also runs an N x N sweep
+in a subprocess and reports its peak memory.
 """
 
 from __future__ import annotations
@@ -141,6 +144,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=100, help="grid side of the time_sweep")
     ap.add_argument("--control", type=int, default=12, help="controllers for python-control")
     ap.add_argument("--big", type=int, default=0, help="also an N x N sweep: time and memory")
+    ap.add_argument("--refine", type=int, default=16, help="numpy RK4 again, step this much finer")
     args = ap.parse_args()
     plant = hinfpi.examples.cstr()
     kp, ki = grid(plant, args.n)
@@ -164,6 +168,10 @@ def main() -> None:
     rk = numpy_rk4(plant, sp, si)
     numpy_rate = len(sp) / (time.perf_counter() - t)
 
+    t = time.perf_counter()
+    rk_fine = numpy_rk4(plant, sp, si, per_delay=16 * args.refine)
+    numpy_fine_rate = len(sp) / (time.perf_counter() - t)
+
     # Accuracy against a fine solve on the controllers python-control ran.
     fine = measure_pairs(plant, sp[pick], si[pick], t=HORIZON, steps=20000)["settling_time"]
     mine = measure_pairs(plant, sp[pick], si[pick], t=HORIZON)["settling_time"]
@@ -186,6 +194,11 @@ def main() -> None:
             "time_sweep": err(mine),
             "control_pade10": err(ctrl[:, 0]),
             "numpy_rk4": err(rk[pick, 0]),
+        },
+        f"numpy_rk4_step_delay_over_{16 * args.refine}": {
+            "controllers_per_s": round(numpy_fine_rate, 1),
+            "settling_rel_error": err(rk_fine[pick, 0]),
+            "ratio_time_sweep": round(ours_rate / numpy_fine_rate, 1),
         },
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }

@@ -1117,9 +1117,11 @@ const MAX_LAG: usize = 1_000_000;
 
 /// Residues below this leave every measure alone (the band is 1e-2 wide).
 const RESIDUE: f64 = 1e-5;
-/// Radians of the fastest relevant root per step: on the CSTR's stability
-/// region the measured times then lie within 2e-6 of a solve 100 times
-/// finer (0.25 gives 1e-8 at three times the cost).
+/// Radians of the fastest relevant root per step. With the delay the
+/// measured times then lie within about 1e-10 of a solve 200 times finer
+/// over the CSTR's stability region (the input and the segments are both
+/// sixth order); without one the discretisation is exact and the segments'
+/// error remains, about 1e-6 on the CSTR's rational part.
 const ANGLE: f64 = 0.8;
 
 /// The smallest of m, ⌈2^{1/4}⌉-spaced, at least m: few distinct delay
