@@ -153,10 +153,13 @@ def main() -> None:
     sp, si = gp[stable], gi[stable]
 
     hinfpi.time_sweep(plant, kp[:4], ki[:4], t=HORIZON)  # warm up
-    t = time.perf_counter()
-    ts = hinfpi.time_sweep(plant, kp, ki, t=HORIZON)
-    t_ours = time.perf_counter() - t
-    ours_rate = ts.stable.sum() / t_ours
+    # A sweep takes a fraction of a second on a shared machine: the median of five.
+    times = []
+    for _ in range(5):
+        t = time.perf_counter()
+        ts = hinfpi.time_sweep(plant, kp, ki, t=HORIZON)
+        times.append(time.perf_counter() - t)
+    ours_rate = ts.stable.sum() / float(np.median(times))
 
     rng = np.random.default_rng(0)
     pick = rng.choice(len(sp), size=min(args.control, len(sp)), replace=False)
