@@ -5,11 +5,12 @@
 //! y_d = G S d is simulated; the reference response follows from it,
 //! y_r = C y_d = kp·y_d + ki·∫y_d, and the integral is the controller's own
 //! state. With a delay the plant's transition over one step is exact and
-//! shared by every controller: the delayed input on a step is the cubic
-//! Hermite interpolant of the stored controller output and its slope, so
-//! x_{k+1} = Φ x_k + Σ Γ_i q_i with q = (v_j, v'_j, v_{j+1}, v'_{j+1}),
-//! fourth order as in `sim`, a few dozen flops per step. Without a delay the
-//! loop is rational and each controller is discretised exactly once.
+//! shared by every controller: the delayed input on a step is the quintic
+//! Hermite interpolant of the stored controller output, its slope and its
+//! curvature (each one-sided: the kinks lie on samples), so
+//! x_{k+1} = Φ x_k + Σ Γ_i q_i with q = (v_j, v'_j, v''_j, v''_{j+1},
+//! v'_{j+1}, v_{j+1}), sixth order, a few dozen flops per step. Without a
+//! delay the loop is rational and each controller is discretised exactly once.
 use crate::charpoly::CharPoly;
 use crate::error::{Error, Result};
 use crate::plant::Plant;
@@ -90,6 +91,40 @@ struct Seg {
     e1: f64,
 }
 
+/// Width of the bracket a root of a step's quintic is found to (in θ),
+/// and the most evaluations that may take.
+const ROOT_WIDTH: f64 = 1e-13;
+const ROOT_ITERATIONS: usize = 100;
+
+/// The quintic Hermite basis on [0, 1] (value, slope and curvature at 0,
+/// then curvature, slope and value at 1, as `Seg::basis` orders them):
+/// coefficients of θ⁰ … θ⁵.
+const QUINTIC: [[f64; 6]; 6] = [
+    [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
+    [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
+    [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
+    [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
+    [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+];
+
+/// A step's quintic in θ ∈ [0, 1]: coefficients of θ⁰ … θ⁵.
+#[derive(Debug, Clone, Copy)]
+struct Quintic([f64; 6]);
+
+impl Quintic {
+    fn at(&self, t: f64) -> f64 {
+        self.0.iter().rev().fold(0.0, |acc, c| acc * t + c)
+    }
+
+    /// d/dθ of `at`.
+    fn slope(&self, t: f64) -> f64 {
+        (1..6)
+            .rev()
+            .fold(0.0, |acc, k| acc * t + k as f64 * self.0[k])
+    }
+}
+
 /// Gauss–Legendre nodes and weights on [0, 1]: exact for quintics.
 const GAUSS: [(f64, f64); 3] = [
     (0.112_701_665_379_258_3, 5.0 / 18.0),
@@ -111,41 +146,52 @@ impl Seg {
         ]
     }
 
-    fn at(&self, t: f64) -> f64 {
-        let [p0, m0, a0, a1, m1, p1] = self.basis();
-        let (t2, t3) = (t * t, t * t * t);
-        let (t4, t5) = (t3 * t, t3 * t2);
-        p0 * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
-            + m0 * (t - 6.0 * t3 + 8.0 * t4 - 3.0 * t5)
-            + a0 * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5)
-            + a1 * 0.5 * (t3 - 2.0 * t4 + t5)
-            + m1 * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5)
-            + p1 * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
+    /// The quintic in θ, by its monomial coefficients (once per search).
+    fn quintic(&self) -> Quintic {
+        let b = self.basis();
+        Quintic(std::array::from_fn(|k| {
+            (0..6).map(|q| b[q] * QUINTIC[q][k]).sum()
+        }))
     }
 
-    /// d/dθ of `at`.
-    fn slope(&self, t: f64) -> f64 {
-        let [p0, m0, a0, a1, m1, p1] = self.basis();
-        let (t2, t3, t4) = (t * t, t * t * t, t * t * t * t);
-        p0 * (-30.0 * t2 + 60.0 * t3 - 30.0 * t4)
-            + m0 * (1.0 - 18.0 * t2 + 32.0 * t3 - 15.0 * t4)
-            + a0 * (t - 4.5 * t2 + 6.0 * t3 - 2.5 * t4)
-            + a1 * (1.5 * t2 - 4.0 * t3 + 2.5 * t4)
-            + m1 * (-12.0 * t2 + 28.0 * t3 - 15.0 * t4)
-            + p1 * (30.0 * t2 - 60.0 * t3 + 30.0 * t4)
-    }
-
-    /// The θ in (θ0, θ1) where g changes sign from its sign at θ0:
-    /// `iterations` bisections.
-    fn root(theta0: f64, theta1: f64, iterations: usize, g: impl Fn(f64) -> f64) -> f64 {
+    /// The θ in (θ0, θ1) where g changes sign from its sign at θ0, to a
+    /// bracket of ROOT_WIDTH: regula falsi with the Illinois rule, which
+    /// keeps the bracket and converges superlinearly on these smooth
+    /// quintics (a handful of evaluations where bisection takes 30 to 55).
+    fn root(theta0: f64, theta1: f64, g: impl Fn(f64) -> f64) -> f64 {
         let (mut lo, mut hi) = (theta0, theta1);
-        let positive = g(lo) > 0.0;
-        for _ in 0..iterations {
-            let mid = 0.5 * (lo + hi);
-            if (g(mid) > 0.0) == positive {
-                lo = mid;
+        let (mut g_lo, mut g_hi) = (g(lo), g(hi));
+        let positive = g_lo > 0.0;
+        // Which end moved last: the other end's value is halved when it
+        // stays twice running, so both ends close in.
+        let mut last = 0i8;
+        for _ in 0..ROOT_ITERATIONS {
+            if hi - lo <= ROOT_WIDTH {
+                break;
+            }
+            let secant = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
+            // A flat or rounded secant leaves the bracket: bisect instead.
+            let mid = if secant > lo && secant < hi {
+                secant
             } else {
-                hi = mid;
+                0.5 * (lo + hi)
+            };
+            let v = g(mid);
+            if v == 0.0 {
+                return mid;
+            }
+            if (v > 0.0) == positive {
+                (lo, g_lo) = (mid, v);
+                if last == 1 {
+                    g_hi *= 0.5;
+                }
+                last = 1;
+            } else {
+                (hi, g_hi) = (mid, v);
+                if last == -1 {
+                    g_lo *= 0.5;
+                }
+                last = -1;
             }
         }
         0.5 * (lo + hi)
@@ -154,13 +200,13 @@ impl Seg {
     /// The time in (θ0·h, h) after t0 where g(y) changes sign (it has one
     /// sign at θ0, the other at the end).
     fn crossing(&self, theta0: f64, g: impl Fn(f64) -> f64) -> f64 {
-        self.t0 + Seg::root(theta0, 1.0, 55, |t| g(self.at(t))) * self.h
+        let q = self.quintic();
+        self.t0 + Seg::root(theta0, 1.0, |t| g(q.at(t))) * self.h
     }
 
     /// Where `f` changes sign inside (0, 1), on four subintervals: a step
     /// resolves the relevant modes, so it holds one extremum or crossing,
-    /// seldom two. The values found are second order in θ's error: 30
-    /// bisections.
+    /// seldom two.
     fn sign_changes(f: impl Fn(f64) -> f64) -> impl Iterator<Item = f64> {
         let mut out = [f64::NAN; 4];
         let mut prev = (0.0, f(0.0));
@@ -168,7 +214,7 @@ impl Seg {
             let t = (k + 1) as f64 / 4.0;
             let v = f(t);
             if (prev.1 > 0.0) != (v > 0.0) && prev.1 != 0.0 {
-                *slot = Seg::root(prev.0, t, 30, &f);
+                *slot = Seg::root(prev.0, t, &f);
             }
             prev = (t, v);
         }
@@ -203,8 +249,9 @@ impl Seg {
         } else {
             (1.0, self.y1)
         };
-        Seg::sign_changes(|t| self.slope(t))
-            .map(|t| (t, self.at(t)))
+        let q = self.quintic();
+        Seg::sign_changes(|t| q.slope(t))
+            .map(|t| (t, q.at(t)))
             .fold(ends, |best, c| if c.1 > best.1 { c } else { best })
     }
 
@@ -212,24 +259,30 @@ impl Seg {
         self.argmax().1
     }
 
+    /// An upper bound of |y| on the step: the value basis sums to 1 and is
+    /// nonnegative, and the others peak at 16/81 (slopes) and 0.01728
+    /// (curvatures), rounded up here.
+    fn bound(&self) -> f64 {
+        let [p0, m0, a0, a1, m1, p1] = self.basis();
+        p0.abs().max(p1.abs()) + 0.2 * (m0.abs() + m1.abs()) + 0.0175 * (a0.abs() + a1.abs())
+    }
+
     /// ∫|y| over the step, exact for the quintic: the closed form without a
     /// sign change at the ends, else Gauss–Legendre on each signed piece.
     fn abs_integral(&self) -> f64 {
         if self.y0 * self.y1 > 0.0 {
             let [p0, m0, a0, a1, m1, p1] = self.basis();
-            let i = (p0 + p1) / 2.0 + (m0 - m1) / 10.0 + (a0 + a1) / 120.0;
+            let i = (p0 + p1) * 0.5 + (m0 - m1) * 0.1 + (a0 + a1) * (1.0 / 120.0);
             return (self.h * i).abs();
         }
         let mut cuts = vec![0.0];
-        cuts.extend(Seg::sign_changes(|t| self.at(t)));
+        let q = self.quintic();
+        cuts.extend(Seg::sign_changes(|t| q.at(t)));
         cuts.push(1.0);
         cuts.windows(2)
             .map(|w| {
                 let len = w[1] - w[0];
-                let i: f64 = GAUSS
-                    .iter()
-                    .map(|(x, wt)| wt * self.at(w[0] + x * len))
-                    .sum();
+                let i: f64 = GAUSS.iter().map(|(x, wt)| wt * q.at(w[0] + x * len)).sum();
                 (i * len).abs()
             })
             .sum::<f64>()
@@ -237,15 +290,37 @@ impl Seg {
     }
 }
 
-/// One sample of the load response: y_d, its first and second derivatives
-/// just after and just before the sample time, and ∫y_d.
+/// One sample of a signal: its value, and its first and second derivatives
+/// just after and just before the sample time (they differ at a kink).
 #[derive(Debug, Clone, Copy, Default)]
-struct Sample {
+struct Point {
     y: f64,
     right: f64,
     left: f64,
     right2: f64,
     left2: f64,
+}
+
+impl Point {
+    /// The step of `h` from this sample, at `t0`, to `next`.
+    fn seg(&self, next: &Point, t0: f64, h: f64) -> Seg {
+        Seg {
+            t0,
+            h,
+            y0: self.y,
+            d0: self.right,
+            e0: self.right2,
+            y1: next.y,
+            d1: next.left,
+            e1: next.left2,
+        }
+    }
+}
+
+/// One sample of the load response and ∫y_d.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sample {
+    load: Point,
     integral: f64,
 }
 
@@ -266,28 +341,44 @@ impl Extreme {
         }
     }
 
-    /// The step `s` from sample k - 1 to sample k.
-    fn step(&mut self, k: usize, s: &Seg) {
-        if k == 1 && s.y0 > self.value {
+    /// Samples k0, k0 + 1, … of `sign`·y; `seg(j)` is the step from
+    /// `pts[j - 1]` to `pts[j]`. The first largest sample wins.
+    fn feed(&mut self, k0: usize, pts: &[Point], sign: f64, seg: impl Fn(usize) -> Seg) {
+        let n = pts.len();
+        let side = |j: usize| {
+            let s = seg(j);
+            if sign > 0.0 {
+                s
+            } else {
+                s.negated()
+            }
+        };
+        if k0 == 0 && sign * pts[0].y > self.value {
             *self = Extreme {
-                value: s.y0,
+                value: sign * pts[0].y,
                 at: 0,
                 sides: [None; 2],
             };
         }
-        if k == self.at + 1 {
-            self.sides[1] = Some(*s);
+        if self.at == k0 && n > 1 {
+            self.sides[1] = Some(side(1));
         }
-        if s.y1 > self.value {
+        let (mut value, mut at) = (self.value, None);
+        for (j, p) in pts.iter().enumerate().skip(1) {
+            if sign * p.y > value {
+                (value, at) = (sign * p.y, Some(j));
+            }
+        }
+        if let Some(j) = at {
             *self = Extreme {
-                value: s.y1,
-                at: k,
-                sides: [Some(*s), None],
+                value,
+                at: k0 + j,
+                sides: [Some(side(j)), (j + 1 < n).then(|| side(j + 1))],
             };
         }
     }
 
-    /// The largest value, refined between samples on the cubics.
+    /// The largest value, refined between samples on the quintics.
     fn refined(&self) -> f64 {
         self.sides
             .iter()
@@ -297,15 +388,21 @@ impl Extreme {
     }
 }
 
-/// A signal's measures, taken step by step.
+/// A signal's measures, taken a chunk of samples at a time: a scan over
+/// samples is cheap, and the quintics are built only where a measure needs
+/// them (exits, extrema, sign changes of the error).
 #[derive(Debug, Clone, Copy)]
 struct Tracker {
     /// Final value and band half-width (None: `band` times the running
-    /// peak of |y|, the load's recovery).
+    /// peak of |y| refined between samples, the load's recovery).
     fin: f64,
     lim: Option<f64>,
     band: f64,
-    peak: f64,
+    h: f64,
+    /// The rise time's levels (10 % and 90 %), if measured.
+    levels: Option<[f64; 2]>,
+    /// Track the minimum as well (for the peak of |y|).
+    two_sided: bool,
     hi: Extreme,
     lo: Extreme,
     /// The step of the last exit from the band, and where in it the
@@ -317,12 +414,14 @@ struct Tracker {
 }
 
 impl Tracker {
-    fn new(fin: f64, lim: Option<f64>, band: f64) -> Self {
+    fn new(fin: f64, lim: Option<f64>, band: f64, h: f64) -> Self {
         Tracker {
             fin,
             lim,
             band,
-            peak: 0.0,
+            h,
+            levels: None,
+            two_sided: false,
             hi: Extreme::new(),
             lo: Extreme::new(),
             out_seg: None,
@@ -333,51 +432,65 @@ impl Tracker {
     }
 
     fn limit(&self) -> f64 {
-        self.lim.unwrap_or(self.band * self.peak)
+        self.lim.unwrap_or_else(|| self.band * self.refined_peak())
     }
 
-    /// The step `s` from sample k - 1 to sample k; `levels` are the rise
-    /// time's (10 % and 90 %), `two_sided` tracks the minimum as well (for
-    /// the peak of |y|).
-    #[inline]
-    fn step(&mut self, k: usize, s: &Seg, levels: Option<[f64; 2]>, two_sided: bool) {
-        let fin = self.fin;
-        if k == 1 {
-            self.peak = s.y0.abs();
-            self.out_at_end = (s.y0 - fin).abs() > self.limit();
+    /// Samples k0, k0 + 1, …: `pts[0]` is the previous chunk's last (or
+    /// sample 0), so the chunk holds the steps k0 + 1 ..= k0 + len - 1.
+    fn feed(&mut self, k0: usize, pts: &[Point]) {
+        let (fin, h, n) = (self.fin, self.h, pts.len());
+        let seg = |j: usize| pts[j - 1].seg(&pts[j], (k0 + j - 1) as f64 * h, h);
+        self.hi.feed(k0, pts, 1.0, seg);
+        if self.two_sided {
+            self.lo.feed(k0, pts, -1.0, seg);
         }
-        self.hi.step(k, s);
-        if two_sided {
-            self.lo.step(k, &s.negated());
-        }
-        // With a running limit, an exit before a new peak is superseded: the
-        // peak itself lies out of the band, so the last exit comes after it.
-        self.peak = self.peak.max(s.y1.abs());
+        // With a running limit, the chunk is judged by its peak at the end,
+        // as the exit is found: a new peak lies out of the band, so the last
+        // exit comes after it, where the running limit is that peak's.
         let lim = self.limit();
-        let out1 = (s.y1 - fin).abs() > lim;
-        if !out1 {
-            if self.out_at_end {
-                self.out_seg = Some((*s, 0.0));
-            } else if s.d0 * s.d1 < 0.0 {
-                // Both samples in the band: a peak between them may not be.
-                let dev = s.shifted(fin);
-                let (theta, v) = if s.d0 > 0.0 {
-                    dev.argmax()
-                } else {
-                    dev.negated().argmax()
-                };
-                if v > lim {
-                    self.out_seg = Some((*s, theta));
-                }
-            }
+        if k0 == 0 {
+            self.out_at_end = (pts[0].y - fin).abs() > lim;
         }
-        self.out_at_end = out1;
-        self.abs_err += s.shifted(fin).abs_integral();
-        if let Some(lv) = levels {
-            if self.rise[1].is_nan() && s.y1 >= lv[0] {
+        let last_out = (1..n)
+            .rev()
+            .find(|&j| (pts[j].y - fin).abs() > lim)
+            .or(self.out_at_end.then_some(0));
+        // After the last sample out, both ends of a step are in the band: a
+        // peak between them may not be. The latest such peak, else the step
+        // back into the band, is the last exit.
+        let between = (last_out.map_or(1, |j| j + 2)..n).rev().find_map(|k| {
+            let s = seg(k);
+            let dev = s.shifted(fin);
+            // Most extrema in the band are far inside it.
+            if s.d0 * s.d1 >= 0.0 || dev.bound() * (1.0 + 1e-12) <= lim {
+                return None;
+            }
+            let (theta, v) = if s.d0 > 0.0 {
+                dev.argmax()
+            } else {
+                dev.negated().argmax()
+            };
+            (v > lim).then_some((s, theta))
+        });
+        match (between, last_out) {
+            (Some(exit), _) => self.out_seg = Some(exit),
+            (None, Some(j)) if j + 1 < n => self.out_seg = Some((seg(j + 1), 0.0)),
+            _ => {}
+        }
+        self.out_at_end = last_out == Some(n - 1);
+        for k in 1..n {
+            self.abs_err += seg(k).shifted(fin).abs_integral();
+        }
+        if let Some(lv) = self.levels {
+            for k in 1..n {
+                if !self.rise[1].is_nan() {
+                    break;
+                }
+                let (y0, y1) = (pts[k - 1].y, pts[k].y);
                 for (r, level) in self.rise.iter_mut().zip(lv) {
-                    if r.is_nan() && s.y1 >= level {
-                        *r = if s.y0 >= level {
+                    if r.is_nan() && y1 >= level {
+                        let s = seg(k);
+                        *r = if y0 >= level {
                             s.t0
                         } else {
                             s.crossing(0.0, |y| y - level)
@@ -393,9 +506,7 @@ impl Tracker {
         if self.out_at_end {
             return f64::INFINITY;
         }
-        // A running limit ends at the peak refined between samples.
-        let lim = self.lim.unwrap_or(self.band * self.refined_peak());
-        let fin = self.fin;
+        let (lim, fin) = (self.limit(), self.fin);
         match self.out_seg {
             None => 0.0,
             Some((s, theta)) => s.crossing(theta, |y| (y - fin).abs() - lim),
@@ -408,15 +519,17 @@ impl Tracker {
     }
 }
 
-/// The shared one-step maps of the plant with a delayed, cubic input.
+/// The shared one-step maps of the plant with a delayed, quintic input.
 struct DelayStep {
     n: usize,
     phi: Vec<f64>,
-    /// Γ for (v0, s0, v1, s1), each of length n.
-    gam: [Vec<f64>; 4],
-    /// ∫ y dt over the step: row on x, and on (v0, s0, v1, s1).
+    /// Γ for the input's quintic Hermite data on the step (value, slope
+    /// and curvature at its start, then curvature, slope and value at its
+    /// end, as `Seg::basis` orders them), each of length n.
+    gam: [Vec<f64>; 6],
+    /// ∫ y dt over the step: row on x, and on the input's data.
     int_x: Vec<f64>,
-    int_q: [f64; 4],
+    int_q: [f64; 6],
     c: Vec<f64>,
     ca: Vec<f64>,
     ca2: Vec<f64>,
@@ -430,9 +543,9 @@ impl DelayStep {
         // Strictly proper with a delay (a biproper one is refused by Plant).
         let (a, b, c, _) = realise(plant);
         let n = a.nrows();
-        // [x; ∫y; η0..η3]' with w = η0 and η_m' = η_{m+1}: the input is
-        // the polynomial Σ a_m t^m/m!, and exp gives x(h), ∫y on it.
-        let size = n + 5;
+        // [x; ∫y; η0..η5]' with w = η0 and η_m' = η_{m+1}: the input is
+        // the polynomial Σ η_m(0) t^m/m!, and exp gives x(h), ∫y on it.
+        let size = n + 7;
         let mut m = DMatrix::zeros(size, size);
         for i in 0..n {
             for j in 0..n {
@@ -441,20 +554,21 @@ impl DelayStep {
             m[(i, n + 1)] = b[i];
             m[(n, i)] = c[i];
         }
-        for k in 0..3 {
+        for k in 0..5 {
             m[(n + 1 + k, n + 2 + k)] = 1.0;
         }
         let e = (m * h).exp();
-        // Hermite (v0, s0, v1, s1) -> monomial coefficients (a0..a3).
-        let (h2, h3) = (h * h, h * h * h);
-        let basis = [
-            [1.0, 0.0, -6.0 / h2, 12.0 / h3],
-            [0.0, 1.0, -4.0 / h, 6.0 / h2],
-            [0.0, 0.0, 6.0 / h2, -12.0 / h3],
-            [0.0, 0.0, -2.0 / h, 6.0 / h2],
-        ];
+        // Datum q, scaled as in `Seg::basis`, gives η_k(0) = k!/h^k times
+        // its basis function's θ^k coefficient.
+        let scale = [1.0, h, h * h, h * h, h, 1.0];
+        let factorial = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0];
         let col = |row: usize, q: usize| -> f64 {
-            (0..4).map(|k| basis[q][k] * e[(row, n + 1 + k)]).sum()
+            (0..6)
+                .map(|k| {
+                    let eta = QUINTIC[q][k] * scale[q] * factorial[k] / h.powi(k as i32);
+                    eta * e[(row, n + 1 + k)]
+                })
+                .sum()
         };
         let gam = std::array::from_fn(|q| (0..n).map(|i| col(i, q)).collect());
         let int_q = std::array::from_fn(|q| col(n, q));
@@ -483,104 +597,179 @@ impl DelayStep {
     }
 }
 
-/// One thread's scratch: state, the controller output's history, and the
-/// plant's step maps by steps per delay.
+/// One thread's scratch: the plant's step maps by steps per delay.
 #[derive(Default)]
 struct Scratch {
-    x: Vec<f64>,
-    nx: Vec<f64>,
-    v: Vec<f64>,
-    dv: Vec<f64>,
     maps: Vec<(usize, DelayStep)>,
 }
 
-/// One controller's load response (d = 1 at the plant input, r = 0) with
-/// the delay, fed sample by sample to `visit`.
-fn run_delay(
+/// Samples per chunk handed to the trackers: a few hundred kB per thread,
+/// whatever the number of steps.
+const CHUNK: usize = 2048;
+
+/// Controllers simulated together when they share a step: the state, the
+/// history and the step's arithmetic are laid out lane by lane, so the
+/// compiler vectorises them.
+const LANES: usize = 4;
+
+/// Longest delay, in steps, simulated in lanes (the history of each lane
+/// is five samples a step).
+const LANE_LAG: usize = 1 << 14;
+
+/// One thread's buffers: the simulation's scratch, and a chunk of samples
+/// per lane.
+#[derive(Default)]
+struct Buffers {
+    sim: Scratch,
+    samples: [Vec<Sample>; LANES],
+    load: Vec<Point>,
+    reference: Vec<Point>,
+}
+
+/// The load responses (d = 1 at the plant input, r = 0) of L controllers
+/// with the delay, advanced together and fed sample by sample to `visit`.
+/// `N` is the plant's order when fixed at compile time, so the few-flop
+/// loops over the state unroll (0: the order is read at run time).
+// Inlined, so the AVX2 build compiles it for AVX2.
+#[inline(always)]
+fn run_delay<const N: usize, const L: usize>(
     st: &DelayStep,
-    kp: f64,
-    ki: f64,
+    kp: [f64; L],
+    ki: [f64; L],
     steps: usize,
-    sc: &mut Scratch,
-    mut visit: impl FnMut(usize, Sample),
+    mut visit: impl FnMut(usize, &[Sample; L]),
 ) {
-    let (n, lag) = (st.n, st.lag);
+    let (n, lag) = (if N > 0 { N } else { st.n }, st.lag);
     let ring = lag + 1;
-    sc.x.clear();
-    sc.x.resize(n, 0.0);
-    sc.nx.resize(n, 0.0);
-    sc.v.clear();
-    sc.v.resize(ring, 0.0);
-    sc.dv.clear();
-    sc.dv.resize(ring, 0.0);
-    let mut zeta = 0.0; // ∫y; the controller's integral state is -zeta.
-    let mut dv_kink = 0.0;
-    // The delayed input and its slope just before t_k (the last step's end).
-    let (mut w_left, mut dw_left) = (0.0, 0.0);
-    let dot = |r: &[f64], x: &[f64]| r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
+    let mut x = vec![[0.0; L]; n];
+    let mut nx = x.clone();
+    // The controller output plus the load at each sample of the last delay:
+    // v, v' after and before, v'' after and before.
+    let mut v = vec![[[0.0; L]; 5]; ring];
+    let mut zeta = [0.0; L]; // ∫y; the controller's integral state is -zeta.
+                             // The delayed input and its slope just before t_k (the last step's end).
+    let (mut w_left, mut dw_left) = ([0.0; L], [0.0; L]);
+    let (c, ca, ca2, int_x) = (&st.c[..n], &st.ca[..n], &st.ca2[..n], &st.int_x[..n]);
+    let (phi, gam) = (&st.phi[..n * n], st.gam.each_ref().map(|g| &g[..n]));
+    let dot = |r: &[f64], x: &[[f64; L]]| {
+        let mut out = [0.0; L];
+        for (a, xi) in r.iter().zip(&x[..n]) {
+            for l in 0..L {
+                out[l] += a * xi[l];
+            }
+        }
+        out
+    };
     let wrap = |i: usize| if i >= ring { i - ring } else { i };
     // Ring slots of t_k, t_{k-lag} and t_{k-lag+1} (ring = lag + 1), kept
     // without a division per step.
     let mut now = 0;
-    for k in 0..=steps {
+    let mut samples = [Sample::default(); L];
+    for k in 0..steps + 1 {
         let (old, next) = (wrap(now + 1), wrap(now + 2));
-        let y = dot(&st.c, &sc.x);
-        let cax = dot(&st.ca, &sc.x);
-        let ca2x = dot(&st.ca2, &sc.x);
+        let (y, cax, ca2x) = (dot(c, &x), dot(ca, &x), dot(ca2, &x));
         // The plant sees v(t - τ): rest before the step, v(0+) from t = τ on.
         let (w0, dw0) = if k >= lag {
-            (sc.v[old], sc.dv[old])
+            (v[old][0], v[old][1])
         } else {
-            (0.0, 0.0)
+            ([0.0; L], [0.0; L])
         };
-        // y' = c(Ax + Bw), y'' = cA²x + cAB w + cB w'.
-        let right = cax + st.cb * w0;
-        let left = cax + st.cb * w_left;
-        let right2 = ca2x + st.cab * w0 + st.cb * dw0;
-        let left2 = ca2x + st.cab * w_left + st.cb * dw_left;
-        // u = -kp y + ki z, z = -ζ; v = u + d; v' = -kp y' - ki y.
-        sc.v[now] = -kp * y - ki * zeta + 1.0;
-        sc.dv[now] = -kp * right - ki * y;
-        if k == lag {
-            // v' just before τ, where the plant still saw rest.
-            dv_kink = -kp * left - ki * y;
+        let mut out = [[0.0; L]; 5];
+        for l in 0..L {
+            let (kp, ki, y) = (kp[l], ki[l], y[l]);
+            // y' = c(Ax + Bw), y'' = cA²x + cAB w + cB w'.
+            let right = cax[l] + st.cb * w0[l];
+            let left = cax[l] + st.cb * w_left[l];
+            let right2 = ca2x[l] + st.cab * w0[l] + st.cb * dw0[l];
+            let left2 = ca2x[l] + st.cab * w_left[l] + st.cb * dw_left[l];
+            // u = -kp y + ki z, z = -ζ; v = u + d; v' = -kp y' - ki y,
+            // v'' = -kp y'' - ki y', each side of t_k (they differ at kinks,
+            // which lie on samples: multiples of the delay).
+            let here = [
+                -kp * y - ki * zeta[l] + 1.0,
+                -kp * right - ki * y,
+                -kp * left - ki * y,
+                -kp * right2 - ki * right,
+                -kp * left2 - ki * left,
+            ];
+            for (o, h) in out.iter_mut().zip(here) {
+                o[l] = h;
+            }
+            samples[l] = Sample {
+                load: Point {
+                    y,
+                    right,
+                    left,
+                    right2,
+                    left2,
+                },
+                integral: zeta[l],
+            };
         }
-        visit(
-            k,
-            Sample {
-                y,
-                right,
-                left,
-                right2,
-                left2,
-                integral: zeta,
-            },
-        );
+        v[now] = out;
+        visit(k, &samples);
         if k == steps {
             break;
         }
         let q = if k >= lag {
-            let s1 = if k + 1 == 2 * lag {
-                dv_kink
-            } else {
-                sc.dv[next]
-            };
-            [sc.v[old], sc.dv[old], sc.v[next], s1]
+            let ([v0, s0, _, c0, _], [v1, _, s1, _, c1]) = (v[old], v[next]);
+            [v0, s0, c0, c1, s1, v1]
         } else {
-            [0.0; 4]
+            [[0.0; L]; 6]
         };
-        (w_left, dw_left) = (q[2], q[3]);
+        (w_left, dw_left) = (q[5], q[4]);
         for i in 0..n {
-            let row = &st.phi[i * n..(i + 1) * n];
-            // The input's part does not wait for x: off the critical path.
-            let input = (st.gam[0][i] * q[0] + st.gam[1][i] * q[1])
-                + (st.gam[2][i] * q[2] + st.gam[3][i] * q[3]);
-            sc.nx[i] = dot(row, &sc.x) + input;
+            let row = &phi[i * n..(i + 1) * n];
+            let mut input = [0.0; L];
+            for l in 0..L {
+                // The input's part does not wait for x: off the critical path.
+                input[l] = (gam[0][i] * q[0][l] + gam[1][i] * q[1][l])
+                    + (gam[2][i] * q[2][l] + gam[3][i] * q[3][l])
+                    + (gam[4][i] * q[4][l] + gam[5][i] * q[5][l]);
+            }
+            let state = dot(row, &x);
+            for l in 0..L {
+                nx[i][l] = state[l] + input[l];
+            }
         }
-        zeta += dot(&st.int_x, &sc.x) + dot(&st.int_q, &q);
-        std::mem::swap(&mut sc.x, &mut sc.nx);
+        let integral = dot(int_x, &x);
+        for l in 0..L {
+            let input: f64 = st.int_q.iter().zip(&q).map(|(a, b)| a * b[l]).sum();
+            zeta[l] += integral[l] + input;
+        }
+        std::mem::swap(&mut x, &mut nx);
         now = wrap(now + 1);
     }
+}
+
+/// `run_delay`, on AVX2 (four lanes in one register) when the CPU has it.
+/// Without FMA the arithmetic is the same operations in the same order, so
+/// every CPU gives the same bits.
+fn lanes<const N: usize, const L: usize>(
+    st: &DelayStep,
+    kp: [f64; L],
+    ki: [f64; L],
+    steps: usize,
+    visit: impl FnMut(usize, &[Sample; L]),
+) {
+    #[cfg(target_arch = "x86_64")]
+    if L > 1 && std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the feature the function was compiled for is present.
+        return unsafe { run_delay_avx2::<N, L>(st, kp, ki, steps, visit) };
+    }
+    run_delay::<N, L>(st, kp, ki, steps, visit)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_delay_avx2<const N: usize, const L: usize>(
+    st: &DelayStep,
+    kp: [f64; L],
+    ki: [f64; L],
+    steps: usize,
+    visit: impl FnMut(usize, &[Sample; L]),
+) {
+    run_delay::<N, L>(st, kp, ki, steps, visit)
 }
 
 /// One controller's load response without a delay: the closed loop
@@ -608,11 +797,13 @@ fn run_rational(
         visit(
             k,
             Sample {
-                y,
-                right: d,
-                left: d,
-                right2: dd,
-                left2: dd,
+                load: Point {
+                    y,
+                    right: d,
+                    left: d,
+                    right2: dd,
+                    left2: dd,
+                },
                 integral: -x[n],
             },
         );
@@ -640,94 +831,106 @@ struct Simulator<'a> {
     band: f64,
 }
 
-impl Simulator<'_> {
-    /// The load response over `steps` steps of `h` (with a delay, h divides it).
-    fn run(
-        &self,
-        kp: f64,
-        ki: f64,
-        (h, steps): (f64, usize),
-        sc: &mut Scratch,
-        visit: impl FnMut(usize, Sample),
-    ) {
-        if !self.plant.has_delay() {
-            return run_rational(self.plant, kp, ki, h, steps, visit);
-        }
-        let lag = (self.plant.delay() / h).round() as usize;
-        let at = match sc.maps.iter().position(|(m, _)| *m == lag) {
-            Some(at) => at,
-            None => {
-                sc.maps.push((lag, DelayStep::new(self.plant, h, lag)));
-                sc.maps.len() - 1
-            }
-        };
-        // The map leaves the cache while it runs: the history needs `sc` too.
-        let (m, st) = sc.maps.swap_remove(at);
-        run_delay(&st, kp, ki, steps, sc, visit);
-        sc.maps.push((m, st));
-    }
+/// One controller's trackers, fed chunk by chunk.
+struct Measurer {
+    kp: f64,
+    ki: f64,
+    h: f64,
+    steps: usize,
+    fr: f64,
+    fd: f64,
+    scale: f64,
+    rt: Tracker,
+    lt: Tracker,
+}
 
-    /// Both responses' measures, simulated over `steps` steps of `h`.
-    fn measure(&self, kp: f64, ki: f64, (h, steps): (f64, usize), sc: &mut Scratch) -> Metrics {
-        let band = self.band;
-        let (fr, fd) = final_values(self.plant, kp, ki);
+impl Measurer {
+    fn new(sim: &Simulator, kp: f64, ki: f64, (h, steps): (f64, usize)) -> Self {
+        let band = sim.band;
+        let (fr, fd) = final_values(sim.plant, kp, ki);
         // The reference is measured relative to its final value, as in
         // `step_response`; without a nonzero one there is nothing to settle to.
-        let settles = fr.is_finite() && fr != 0.0;
-        let scale = if settles { 1.0 / fr } else { 0.0 };
-        let mut rt = Tracker::new(1.0, Some(band), band);
+        let scale = if fr.is_finite() && fr != 0.0 {
+            1.0 / fr
+        } else {
+            0.0
+        };
+        let mut rt = Tracker::new(1.0, Some(band), band, h);
+        rt.levels = Some([0.1, 0.9]);
         // The load's band follows its peak. With a nonzero final value (P
         // control) the peak's exit rule does not hold: a second pass.
-        let fd0 = if fd.is_finite() { fd } else { 0.0 };
-        let mut lt = Tracker::new(fd0, None, band);
-        // The step from sample p to sample s: the load's quintic, and the
-        // reference's from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
-        // y_r'' = kp y_d'' + ki y_d').
-        let segs = |k: usize, p: &Sample, s: &Sample| {
-            let load = Seg {
-                t0: (k - 1) as f64 * h,
-                h,
-                y0: p.y,
-                d0: p.right,
-                e0: p.right2,
-                y1: s.y,
-                d1: s.left,
-                e1: s.left2,
-            };
-            let r = |y: f64, d: f64| scale * (kp * y + ki * d);
-            let reference = Seg {
-                y0: r(p.y, p.integral),
-                d0: r(p.right, p.y),
-                e0: r(p.right2, p.right),
-                y1: r(s.y, s.integral),
-                d1: r(s.left, s.y),
-                e1: r(s.left2, s.left),
-                ..load
-            };
-            (load, reference)
-        };
-        let mut prev: Option<Sample> = None;
-        self.run(kp, ki, (h, steps), sc, |k, s| {
-            if let Some(p) = prev {
-                let (load, reference) = segs(k, &p, &s);
-                rt.step(k, &reference, Some([0.1, 0.9]), false);
-                lt.step(k, &load, None, true);
-            }
-            prev = Some(s);
-        });
-        if fd0 != 0.0 {
-            let mut again = Tracker::new(fd0, Some(band * lt.peak), band);
-            let mut prev: Option<Sample> = None;
-            self.run(kp, ki, (h, steps), sc, |k, s| {
-                if let Some(p) = prev {
-                    again.step(k, &segs(k, &p, &s).0, None, true);
-                }
-                prev = Some(s);
-            });
-            lt = again;
+        let mut lt = Tracker::new(Measurer::load_final(fd), None, band, h);
+        lt.two_sided = true;
+        Measurer {
+            kp,
+            ki,
+            h,
+            steps,
+            fr,
+            fd,
+            scale,
+            rt,
+            lt,
         }
+    }
+
+    fn load_final(fd: f64) -> f64 {
+        if fd.is_finite() {
+            fd
+        } else {
+            0.0
+        }
+    }
+
+    /// The chunk of samples from sample k0; `load` and `refs` are scratch.
+    fn feed(
+        &mut self,
+        k0: usize,
+        samples: &[Sample],
+        load: &mut Vec<Point>,
+        refs: &mut Vec<Point>,
+    ) {
+        let (kp, ki, scale) = (self.kp, self.ki, self.scale);
+        // The reference from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
+        // y_r'' = kp y_d'' + ki y_d').
+        let reference = |s: &Sample| {
+            let r = |y: f64, d: f64| scale * (kp * y + ki * d);
+            let p = &s.load;
+            Point {
+                y: r(p.y, s.integral),
+                right: r(p.right, p.y),
+                left: r(p.left, p.y),
+                right2: r(p.right2, p.right),
+                left2: r(p.left2, p.left),
+            }
+        };
+        load.clear();
+        load.extend(samples.iter().map(|s| s.load));
+        refs.clear();
+        refs.extend(samples.iter().map(reference));
+        self.rt.feed(k0, refs);
+        self.lt.feed(k0, load);
+    }
+
+    fn finish(mut self, sim: &Simulator, bufs: &mut Buffers) -> Metrics {
+        let (fr, fd, h, steps) = (self.fr, self.fd, self.h, self.steps);
+        let fd0 = Measurer::load_final(fd);
+        if fd0 != 0.0 {
+            let band = sim.band;
+            let mut again = Tracker::new(fd0, Some(band * self.lt.refined_peak()), band, h);
+            again.two_sided = true;
+            let mut load = std::mem::take(&mut bufs.load);
+            sim.chunks([self.kp], [self.ki], h, [steps], bufs, |_, k0, samples| {
+                load.clear();
+                load.extend(samples.iter().map(|s| s.load));
+                again.feed(k0, &load);
+            });
+            bufs.load = load;
+            self.lt = again;
+        }
+        let (rt, lt) = (&self.rt, &self.lt);
         let inf = f64::INFINITY;
-        let (settling_time, overshoot, rise_time) = if settles {
+        let (settling_time, overshoot, rise_time) = if self.scale != 0.0 {
             (
                 rt.last_exit(),
                 (rt.hi.refined() - 1.0).max(0.0) * 100.0,
@@ -749,6 +952,96 @@ impl Simulator<'_> {
             step: h,
             stable: true,
         }
+    }
+}
+
+impl Simulator<'_> {
+    /// The load responses of L controllers over `steps` steps of `h` (with
+    /// a delay, h divides it; without one, L is 1).
+    fn run<const L: usize>(
+        &self,
+        kp: [f64; L],
+        ki: [f64; L],
+        (h, steps): (f64, usize),
+        sc: &mut Scratch,
+        mut visit: impl FnMut(usize, &[Sample; L]),
+    ) {
+        if !self.plant.has_delay() {
+            debug_assert_eq!(L, 1);
+            return run_rational(self.plant, kp[0], ki[0], h, steps, |k, s| visit(k, &[s; L]));
+        }
+        let lag = (self.plant.delay() / h).round() as usize;
+        let at = match sc.maps.iter().position(|(m, _)| *m == lag) {
+            Some(at) => at,
+            None => {
+                sc.maps.push((lag, DelayStep::new(self.plant, h, lag)));
+                sc.maps.len() - 1
+            }
+        };
+        let st = &sc.maps[at].1;
+        match st.n {
+            1 => lanes::<1, L>(st, kp, ki, steps, visit),
+            2 => lanes::<2, L>(st, kp, ki, steps, visit),
+            3 => lanes::<3, L>(st, kp, ki, steps, visit),
+            4 => lanes::<4, L>(st, kp, ki, steps, visit),
+            _ => lanes::<0, L>(st, kp, ki, steps, visit),
+        }
+    }
+
+    /// The load responses of L controllers in chunks of samples, each
+    /// beginning with the previous chunk's last: `feed(lane, k0, samples)`,
+    /// sample k0 first, up to each lane's own steps.
+    fn chunks<const L: usize>(
+        &self,
+        kp: [f64; L],
+        ki: [f64; L],
+        h: f64,
+        steps: [usize; L],
+        bufs: &mut Buffers,
+        mut feed: impl FnMut(usize, usize, &[Sample]),
+    ) {
+        let samples = &mut bufs.samples;
+        samples.iter_mut().for_each(Vec::clear);
+        let mut k0 = [0; L];
+        let longest = steps.into_iter().max().unwrap_or(0);
+        self.run(kp, ki, (h, longest), &mut bufs.sim, |k, s| {
+            for l in 0..L {
+                if k > steps[l] {
+                    continue;
+                }
+                let buf = &mut samples[l];
+                buf.push(s[l]);
+                if buf.len() == CHUNK || k == steps[l] {
+                    feed(l, k0[l], buf);
+                    k0[l] = k;
+                    buf.drain(..buf.len() - 1);
+                }
+            }
+        });
+    }
+
+    /// Both responses' measures of L controllers sharing the step `h`,
+    /// each simulated over its own number of steps.
+    fn measure<const L: usize>(
+        &self,
+        kp: [f64; L],
+        ki: [f64; L],
+        h: f64,
+        steps: [usize; L],
+        bufs: &mut Buffers,
+    ) -> [Metrics; L] {
+        let mut lanes: [Measurer; L] =
+            std::array::from_fn(|l| Measurer::new(self, kp[l], ki[l], (h, steps[l])));
+        let (mut load, mut refs) = (
+            std::mem::take(&mut bufs.load),
+            std::mem::take(&mut bufs.reference),
+        );
+        self.chunks(kp, ki, h, steps, bufs, |l, k0, samples| {
+            lanes[l].feed(k0, samples, &mut load, &mut refs);
+        });
+        (bufs.load, bufs.reference) = (load, refs);
+        let mut lanes = lanes.into_iter();
+        std::array::from_fn(|_| lanes.next().unwrap().finish(self, bufs))
     }
 }
 
@@ -789,13 +1082,32 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
 
 /// The highest frequency where the loop gain (|kp| + |ki|/ω)|G(jω)| still
 /// reaches LOOP_GAIN, on a log grid of six decades about the plant's scale
-/// (the plant's scale if it never falls that low).
-fn loop_band(plant: &Plant, kp: f64, ki: f64) -> f64 {
-    let scale = plant.frequency_scale();
-    (0..=120)
-        .map(|k| scale * 10f64.powf(3.0 - 6.0 * k as f64 / 120.0))
-        .find(|&w| (kp.abs() + ki.abs() / w) * plant.eval(C::new(0.0, w)).norm() >= LOOP_GAIN)
-        .unwrap_or(scale)
+/// (the plant's scale if it never falls that low). |G| on the grid is
+/// tabulated once per sweep.
+struct LoopBand {
+    scale: f64,
+    /// (ω, |G(jω)|), from the highest ω down.
+    gains: Vec<(f64, f64)>,
+}
+
+impl LoopBand {
+    fn new(plant: &Plant) -> Self {
+        let scale = plant.frequency_scale();
+        let gains = (0..=120)
+            .map(|k| {
+                let w = scale * 10f64.powf(3.0 - 6.0 * k as f64 / 120.0);
+                (w, plant.eval(C::new(0.0, w)).norm())
+            })
+            .collect();
+        LoopBand { scale, gains }
+    }
+
+    fn of(&self, kp: f64, ki: f64) -> f64 {
+        self.gains
+            .iter()
+            .find(|&&(w, g)| (kp.abs() + ki.abs() / w) * g >= LOOP_GAIN)
+            .map_or(self.scale, |&(w, _)| w)
+    }
 }
 
 /// Loop gains below this are not resolved (their roots' residues are small).
@@ -805,9 +1117,11 @@ const MAX_LAG: usize = 1_000_000;
 
 /// Residues below this leave every measure alone (the band is 1e-2 wide).
 const RESIDUE: f64 = 1e-5;
-/// Radians of the fastest relevant root per step: on the CSTR's stability
-/// region the measured times then lie within 2e-6 of a solve 100 times
-/// finer (0.25 gives 1e-8 at three times the cost).
+/// Radians of the fastest relevant root per step. With the delay the
+/// measured times then lie within about 1e-10 of a solve 200 times finer
+/// over the CSTR's stability region (the input and the segments are both
+/// sixth order); without one the discretisation is exact and the segments'
+/// error remains, about 1e-6 on the CSTR's rational part.
 const ANGLE: f64 = 0.8;
 
 /// The smallest of m, ⌈2^{1/4}⌉-spaced, at least m: few distinct delay
@@ -886,6 +1200,7 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
         .filter(|t| t.is_finite())
         .fold(0.0, f64::max);
     let sim = Simulator { plant, band };
+    let loop_band = plant.has_delay().then(|| LoopBand::new(plant));
     let mut out = vec![Metrics::default(); kp.len()];
     let mut failed = false;
     for (i, (o, &(stable, a, speed))) in out.iter_mut().zip(&roots).enumerate() {
@@ -904,11 +1219,11 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
         if speed > 0.0 {
             h = h.min(ANGLE / speed);
         }
-        if plant.has_delay() {
+        if let Some(band) = &loop_band {
             // The chain of delay roots reaches up to where the loop gain
             // fades; with a long delay it decays as slowly as the dominant
             // roots, beyond the Padé model's reach.
-            h = h.min(ANGLE / loop_band(plant, kp[i], ki[i]));
+            h = h.min(ANGLE / band.of(kp[i], ki[i]));
         }
         if plant.has_delay() {
             h = plant.delay() / quantised(plant.delay() / h).min(MAX_LAG) as f64;
@@ -926,16 +1241,55 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
             "a stable loop has no certified decay to derive a horizon from; pass one",
         ));
     }
-    out.par_iter_mut()
+    // The work: (controller, step, steps), in lanes of LANES controllers
+    // sharing a step where the delay allows, by step and then length so a
+    // lane seldom waits for a longer one.
+    let mut work: Vec<(usize, f64, usize)> = out
+        .iter()
         .enumerate()
-        .with_min_len(if kp.len() < 16 { usize::MAX } else { 1 })
-        .for_each_init(Scratch::default, |sc, (i, o)| {
-            if o.step.is_finite() {
-                let h = o.step;
-                let n = ((o.horizon / h - 1e-9).ceil() as usize).clamp(1, MAX_STEPS);
-                *o = sim.measure(kp[i], ki[i], (h, n), sc);
-            }
-        });
+        .filter(|(_, o)| o.step.is_finite())
+        .map(|(i, o)| {
+            let n = ((o.horizon / o.step - 1e-9).ceil() as usize).clamp(1, MAX_STEPS);
+            (i, o.step, n)
+        })
+        .collect();
+    work.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
+    let mut jobs: Vec<&[(usize, f64, usize)]> = Vec::new();
+    let mut rest = &work[..];
+    while let Some(&(_, h, _)) = rest.first() {
+        let lanes = plant.has_delay() && plant.delay() / h < LANE_LAG as f64;
+        let mut len = rest.iter().take_while(|w| w.1 == h).count();
+        if lanes && len >= LANES {
+            len = LANES;
+        } else {
+            len = 1;
+        }
+        let (job, tail) = rest.split_at(len);
+        jobs.push(job);
+        rest = tail;
+    }
+    let done: Vec<Vec<(usize, Metrics)>> = jobs
+        .par_iter()
+        .with_min_len(if work.len() < 16 { usize::MAX } else { 1 })
+        .map_init(Buffers::default, |bufs, job| {
+            let h = job[0].1;
+            let metrics: Vec<Metrics> = if job.len() == LANES {
+                let (p, i, n) = (
+                    std::array::from_fn(|l| kp[job[l].0]),
+                    std::array::from_fn(|l| ki[job[l].0]),
+                    std::array::from_fn(|l| job[l].2),
+                );
+                sim.measure::<LANES>(p, i, h, n, bufs).to_vec()
+            } else {
+                let (i, _, n) = job[0];
+                sim.measure([kp[i]], [ki[i]], h, [n], bufs).to_vec()
+            };
+            job.iter().map(|w| w.0).zip(metrics).collect()
+        })
+        .collect();
+    for (i, m) in done.into_iter().flatten() {
+        out[i] = m;
+    }
     Ok(out)
 }
 
@@ -960,7 +1314,7 @@ mod tests {
         let m = time_sweep(&p, &[1.0], &[1.0], timing(Some(12.0), 300)).unwrap();
         let m = m[0];
         assert!(m.stable && (m.horizon - 12.0).abs() < 1e-9);
-        // Cubic interpolation within a step of 0.04: error ~ h^4.
+        // Quintic segments within a step of 0.04.
         assert!((m.settling_time - 50f64.ln()).abs() < 1e-7, "{m:?}");
         assert!((m.rise_time - 9f64.ln()).abs() < 1e-7);
         assert!(m.overshoot.abs() < 1e-12);
@@ -1059,7 +1413,22 @@ mod tests {
     fn a_peak_between_in_band_samples_is_an_exit() {
         // Samples at 1.01 (in the 2 % band around 1) with slopes ±1 over a
         // unit step: the interpolant peaks at 1.32 in between, then falls back.
-        let mut t = Tracker::new(1.0, Some(0.02), 0.02);
+        let point = |y: f64, left: f64, right: f64| Point {
+            y,
+            left,
+            right,
+            ..Default::default()
+        };
+        let pts = [
+            point(0.0, 0.0, 0.0),
+            point(1.01, 0.0, 1.0),
+            point(1.01, -1.0, 0.0),
+            point(1.0, 0.0, 0.0),
+        ];
+        // In two chunks, the second beginning with the first's last sample.
+        let mut t = Tracker::new(1.0, Some(0.02), 0.02, 1.0);
+        t.feed(0, &pts[..3]);
+        t.feed(2, &pts[2..]);
         let seg = |k: usize, y0: f64, d0: f64, y1: f64, d1: f64| Seg {
             t0: (k - 1) as f64,
             h: 1.0,
@@ -1069,14 +1438,25 @@ mod tests {
             d1,
             ..Default::default()
         };
-        t.step(1, &seg(1, 0.0, 0.0, 1.01, 0.0), None, false);
-        t.step(2, &seg(2, 1.01, 1.0, 1.01, -1.0), None, false);
-        t.step(3, &seg(3, 1.01, 0.0, 1.0, 0.0), None, false);
         // The exit is where the interpolant falls back through 1.02.
         let exit = t.last_exit();
         let s = seg(2, 1.01, 1.0, 1.01, -1.0);
         assert!(exit > 1.5 && exit < 2.0, "{exit}");
-        assert!((s.at(exit - 1.0) - 1.02).abs() < 1e-12);
+        assert!((s.quintic().at(exit - 1.0) - 1.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_load_band_follows_the_refined_peak() {
+        // The load's band is 2 % of its peak refined between samples. Judged
+        // by the sample peak instead, a sample just inside the refined band
+        // counted as out, and the recovery came out at a sample: 72.21 for
+        // 70.03 at the default steps.
+        let p = Plant::new(&[1.0], &[1.0, 3.5, 3.5, 1.0], 0.0).unwrap();
+        let (kp, ki) = (4.975609717575002, 2.4649389042054324);
+        let run = |steps| time_sweep(&p, &[kp], &[ki], timing(Some(120.0), steps)).unwrap()[0];
+        let (coarse, fine) = (run(200), run(40000));
+        let (got, want) = (coarse.load_recovery_time, fine.load_recovery_time);
+        assert!((got - want).abs() < 1e-7 * want, "{got} {want}");
     }
 
     #[test]
