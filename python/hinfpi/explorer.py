@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ._arrays import integer
 from .catalogue import catalogue
@@ -33,7 +34,7 @@ from .controller import PI, TimeUnit
 from .criterion import sensitivity_peak
 from .errors import ArgumentError
 from .margins import loop_response, margins
-from .optimize import MAX_GRID, iso_j
+from .optimize import MAX_GRID, iso_curves
 from .plant import Plant
 from .plots import label_plane, mark_best
 from .region import region
@@ -194,6 +195,18 @@ class Explorer:
             self.frame = (kp0 - dp, kp1 + dp, ki0 - di, ki1 + di)
         self._compute()
 
+    def _measured_map(self, kp: NDArray[np.float64], ki: NDArray[np.float64]) -> Any:
+        """The measured responses over the frame. They do not depend on σ: a
+        map made for a frame that holds this one, at least half its size on
+        each axis (so its contour keeps half the resolution), is reused."""
+        x0, x1, y0, y1 = self.frame
+        for (a0, a1, b0, b1), ts in self._measured.items():
+            inside = a0 <= x0 and x1 <= a1 and b0 <= y0 and y1 <= b1
+            if inside and x1 - x0 >= 0.5 * (a1 - a0) and y1 - y0 >= 0.5 * (b1 - b0):
+                return ts
+        self._measured[self.frame] = time_sweep(self.plant, kp, ki, max_horizon=self.max_horizon)
+        return self._measured[self.frame]
+
     def _compute(self) -> None:
         """The maps over the frame: J, the admissible mask, the measured
         responses (cached per frame; they do not depend on σ) and iso-J."""
@@ -201,11 +214,7 @@ class Explorer:
         kp0, kp1, ki0, ki1 = self.frame
         kp, ki = np.linspace(kp0, kp1, self.grid), np.linspace(ki0, ki1, self.grid)
         self.sweep = sweep(self.plant, kp, ki, sigma=sigma, zeta=self.zeta, w1=self.w1)
-        if self.frame not in self._measured:
-            self._measured[self.frame] = time_sweep(
-                self.plant, kp, ki, max_horizon=self.max_horizon
-            )
-        self.measured = self._measured[self.frame]
+        self.measured = self._measured_map(kp, ki)
         self.shown = np.ma.masked_where(
             ~(self.sweep.admissible & np.isfinite(self.sweep.J)), self.sweep.J
         )
@@ -213,7 +222,7 @@ class Explorer:
         if self.shown.count():
             lo, hi = float(self.shown.min()), float(self.shown.max())
             for m in (x for x in LEVELS if lo < x < hi):
-                self.iso[m] = iso_j(self.plant, m, kp, ki, sigma=sigma, zeta=self.zeta, w1=self.w1)
+                self.iso[m] = iso_curves(self.plant, self.sweep, m)
         self._draw_plane()
 
     def _draw_plane(self) -> None:
@@ -234,7 +243,8 @@ class Explorer:
         if sigma > 0:
             inside = self.measured.meets(ts).astype(float)
             if 0 < inside.sum() < inside.size:
-                ax.contour(sw.kp, sw.ki, inside, levels=[0.5], colors="magenta", linewidths=1.5)
+                ms = self.measured  # its own grid: it may be a larger frame's
+                ax.contour(ms.kp, ms.ki, inside, levels=[0.5], colors="magenta", linewidths=1.5)
         if sw.best is not None:
             mark_best(ax, sw.best.kp, sw.best.ki)
         for p, i in self.added:

@@ -23,7 +23,7 @@ from .region import contains, region
 from .responses import worst_reference
 from .roots import abscissa
 from .specification import joint_specification, specification
-from .sweep import local_minima, sweep
+from .sweep import Sweep, local_minima, sweep
 from .verify import member_check, verify
 
 __all__ = ["Optimum", "optimize", "MaxKi", "max_ki", "iso_j"]
@@ -481,13 +481,19 @@ def iso_j(
 
     Returns a list of ``(k, 2)`` arrays of (kp, ki).
     """
-    import contourpy
-
     plant = check_plant(plant)
     m = real_number(m, "m")
     if m <= 0:
         raise ArgumentError(f"m: must be > 0, got {m}")
-    sw = sweep(plant, kp, ki, sigma=sigma, zeta=zeta, w1=w1)
+    return iso_curves(plant, sweep(plant, kp, ki, sigma=sigma, zeta=zeta, w1=w1), m)
+
+
+def iso_curves(plant: Plant, sw: Sweep, m: float) -> list[NDArray[np.float64]]:
+    """:func:`iso_j` from a sweep already made (its grid, D-region and band):
+    several levels of one map need one sweep."""
+    import contourpy
+
+    sigma, zeta, w1 = sw.sigma, sw.zeta, sw.w1
     big = 10.0 * m
     field = np.where(sw.admissible & np.isfinite(sw.J), sw.J, big)
     lines = contourpy.contour_generator(sw.kp, sw.ki, field).lines(m)
