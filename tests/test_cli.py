@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 import hinfpi
-from hinfpi.specification import STABILITY_MARGIN
 from hinfpi.cli import main
+from hinfpi.specification import STABILITY_MARGIN
 
 
 def test_region_of_the_cstr(capsys):
