@@ -7,6 +7,7 @@ pub mod criterion;
 pub mod error;
 pub mod plant;
 pub mod poly;
+pub mod prepared;
 pub mod region;
 pub mod roots;
 pub mod sim;
@@ -18,11 +19,12 @@ mod py;
 
 pub use error::{Error, Result};
 pub use plant::{DelayModel, Plant};
+pub use prepared::Prepared;
 pub use region::{DRegion, Edge, Membership, Window};
 
 use num_complex::Complex64 as C;
 use rayon::prelude::*;
-use roots::{RootFinder, Workspace};
+use roots::Workspace;
 
 /// Below this many points the work runs on the calling thread.
 pub const PARALLEL_THRESHOLD: usize = 4096;
@@ -76,14 +78,14 @@ where
 }
 
 /// Membership of each (kp, ki) in the D-region.
-pub fn contains(plant: &Plant, region: DRegion, kp: &[f64], ki: &[f64]) -> Result<Vec<bool>> {
+pub fn contains(plant: &Prepared, region: DRegion, kp: &[f64], ki: &[f64]) -> Result<Vec<bool>> {
     let m = Membership::new(plant, region)?;
     map_pairs(kp, ki, |p, i, ws| m.contains(p, i, ws))
 }
 
 /// Spectral abscissa max Re s of the closed loop at each (kp, ki).
-pub fn abscissa(plant: &Plant, kp: &[f64], ki: &[f64]) -> Result<Vec<f64>> {
-    let f = RootFinder::new(plant);
+pub fn abscissa(plant: &Prepared, kp: &[f64], ki: &[f64]) -> Result<Vec<f64>> {
+    let f = plant.finder();
     map_pairs(kp, ki, |p, i, ws| f.abscissa(p, i, ws, true))
 }
 

@@ -5,7 +5,7 @@ use crate::error::Error;
 use crate::region::{self, DRegion, Edge, Window};
 use crate::sim;
 use crate::timesweep;
-use crate::{DelayModel, Plant};
+use crate::{DelayModel, Plant, Prepared};
 use numpy::{Complex64, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -130,7 +130,7 @@ fn contains<'py>(
     let p = plant(py, &num, &den, delay)?;
     let (kp, ki) = (slice(&kp, "kp")?, slice(&ki, "ki")?);
     let v = run(py, || {
-        crate::contains(&p, DRegion::new(sigma, zeta)?, kp, ki)
+        crate::contains(&Prepared::new(p), DRegion::new(sigma, zeta)?, kp, ki)
     })?;
     Ok(PyArray1::from_vec(py, v))
 }
@@ -146,7 +146,7 @@ fn abscissa<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let p = plant(py, &num, &den, delay)?;
     let (kp, ki) = (slice(&kp, "kp")?, slice(&ki, "ki")?);
-    let v = run(py, || crate::abscissa(&p, kp, ki))?;
+    let v = run(py, || crate::abscissa(&Prepared::new(p), kp, ki))?;
     Ok(PyArray1::from_vec(py, v))
 }
 
@@ -235,7 +235,9 @@ fn sensitivity_peak<'py>(
 ) -> PyResult<PolyPair<'py>> {
     let p = plant(py, &num, &den, delay)?;
     let (kp, ki, w) = (slice(&kp, "kp")?, slice(&ki, "ki")?, slice(&w, "w")?);
-    let (j, wp) = run(py, || crate::sweep::sensitivity_peak(&p, kp, ki, w, w1))?;
+    let (j, wp) = run(py, || {
+        crate::sweep::sensitivity_peak(&Prepared::new(p), kp, ki, w, w1)
+    })?;
     Ok((PyArray1::from_vec(py, j), PyArray1::from_vec(py, wp)))
 }
 
@@ -259,7 +261,7 @@ fn sweep<'py>(
     let p = plant(py, &num, &den, delay)?;
     let (kp, ki, w) = (slice(&kp, "kp")?, slice(&ki, "ki")?, slice(&w, "w")?);
     let s = run(py, || {
-        crate::sweep::sweep(&p, kp, ki, w, w1, DRegion::new(sigma, zeta)?)
+        crate::sweep::sweep(&Prepared::new(p), kp, ki, w, w1, DRegion::new(sigma, zeta)?)
     })?;
     PyTuple::new(
         py,
@@ -334,7 +336,9 @@ fn time_sweep<'py>(
         steps,
         cap,
     };
-    let m = run(py, || timesweep::time_sweep(&p, kp, ki, timing))?;
+    let m = run(py, || {
+        timesweep::time_sweep(&Prepared::new(p), kp, ki, timing)
+    })?;
     let column =
         |f: fn(&timesweep::Metrics) -> f64| PyArray1::from_iter(py, m.iter().map(f)).into_any();
     let mut out = vec![

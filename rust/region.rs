@@ -4,6 +4,7 @@ use crate::charpoly::CharPoly;
 use crate::error::{Error, Result};
 use crate::plant::Plant;
 use crate::poly;
+use crate::prepared::Prepared;
 use crate::roots::{RootFinder, Workspace};
 use num_complex::Complex64 as C;
 
@@ -43,16 +44,16 @@ impl DRegion {
 /// Decides membership of many controllers for one plant and D-region: the
 /// same certified verdict for every caller, false when a root lies on the
 /// edge or cannot be excluded from the region.
-pub struct Membership {
+pub struct Membership<'a> {
     region: DRegion,
-    finder: RootFinder,
+    finder: &'a RootFinder,
     /// The loop seen from z = s + sigma, for the Routh test.
     shifted: CharPoly,
 }
 
-impl Membership {
-    pub fn new(plant: &Plant, region: DRegion) -> Result<Self> {
-        if plant.has_delay() && region.zeta.is_some() {
+impl<'a> Membership<'a> {
+    pub fn new(plant: &'a Prepared, region: DRegion) -> Result<Self> {
+        if plant.plant().has_delay() && region.zeta.is_some() {
             return Err(Error::argument(
                 "zeta",
                 "a damping sector cannot hold with an exact delay: the loop has infinitely \
@@ -62,8 +63,8 @@ impl Membership {
         }
         Ok(Membership {
             region,
-            shifted: CharPoly::new(plant).shifted(region.sigma),
-            finder: RootFinder::new(plant),
+            shifted: plant.finder().charpoly().shifted(region.sigma),
+            finder: plant.finder(),
         })
     }
 
@@ -71,8 +72,8 @@ impl Membership {
         self.region
     }
 
-    pub fn finder(&self) -> &RootFinder {
-        &self.finder
+    pub fn finder(&self) -> &'a RootFinder {
+        self.finder
     }
 
     /// True when every closed-loop root lies in the D-region.
@@ -285,8 +286,9 @@ mod tests {
     fn routh_membership_agrees_with_roots() {
         let p = Plant::new(&[1.0, -0.5], &[1.0, 2.0, 3.0, 1.0], 0.0).unwrap();
         let region = DRegion::new(0.1, None).unwrap();
+        let p = Prepared::new(p);
         let m = Membership::new(&p, region).unwrap();
-        let f = RootFinder::new(&p);
+        let f = p.finder();
         let mut ws = Workspace::default();
         for i in 0..40 {
             for j in 0..40 {

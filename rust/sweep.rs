@@ -4,10 +4,11 @@ use crate::criterion::{
     grid_minimum, refine_peak, Controllers, FrequencyData, Pairs, Row, RowCoeffs, TILE,
 };
 use crate::error::{Error, Result};
-use crate::plant::Plant;
+use crate::prepared::Prepared;
 use crate::region::{DRegion, Membership};
 use crate::roots::{RootFinder, Workspace};
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// Everything a sweep returns, row-major over (ki, kp).
 #[derive(Debug, Clone, Default)]
@@ -46,9 +47,20 @@ pub fn check_frequencies(w: &[f64], w1: f64) -> Result<()> {
 
 /// What computing J needs besides the controllers.
 struct Peaks<'a> {
-    plant: &'a Plant,
-    fd: FrequencyData,
+    plant: &'a Prepared,
+    fd: Arc<FrequencyData>,
     w1: f64,
+}
+
+impl<'a> Peaks<'a> {
+    fn new(plant: &'a Prepared, w: &[f64], w1: f64) -> Result<Self> {
+        check_frequencies(w, w1)?;
+        Ok(Peaks {
+            plant,
+            fd: plant.frequency_data(w),
+            w1,
+        })
+    }
 }
 
 impl Peaks<'_> {
@@ -71,7 +83,15 @@ impl Peaks<'_> {
             for i in start..end {
                 (j[i], w_peak[i]) = if stable[i] {
                     let k = at[i - start] as usize;
-                    refine_peak(self.plant, &self.fd, kp[i], ki(i), k, m[i - start], self.w1)
+                    refine_peak(
+                        self.plant.plant(),
+                        &self.fd,
+                        kp[i],
+                        ki(i),
+                        k,
+                        m[i - start],
+                        self.w1,
+                    )
                 } else {
                     (f64::INFINITY, f64::NAN)
                 };
@@ -83,16 +103,16 @@ impl Peaks<'_> {
 /// Closed-loop stability, the condition for a finite J. ki = 0 is a P
 /// controller: its loop den + kp·num·e^{-τs} has no root at s = 0 (the
 /// D-decomposition keeps that root, and ki = 0 out of every region).
-pub(crate) struct Stability {
-    pi: Membership,
-    p: RootFinder,
+pub(crate) struct Stability<'a> {
+    pi: Membership<'a>,
+    p: &'a RootFinder,
 }
 
-impl Stability {
-    pub(crate) fn new(plant: &Plant) -> Result<Self> {
+impl<'a> Stability<'a> {
+    pub(crate) fn new(plant: &'a Prepared) -> Result<Self> {
         Ok(Stability {
             pi: Membership::new(plant, DRegion::new(0.0, None)?)?,
-            p: RootFinder::proportional(plant),
+            p: plant.proportional(),
         })
     }
 
@@ -107,9 +127,9 @@ impl Stability {
     }
 
     /// The finder of the loop `holds` judges.
-    pub(crate) fn finder(&self, ki: f64) -> &RootFinder {
+    pub(crate) fn finder(&self, ki: f64) -> &'a RootFinder {
         if ki == 0.0 {
-            &self.p
+            self.p
         } else {
             self.pi.finder()
         }
@@ -147,33 +167,22 @@ fn roots_into(
 
 /// Sweeps the grid kp_axis × ki_axis (rows: ki). Memory is O(grid + frequencies).
 pub fn sweep(
-    plant: &Plant,
+    plant: &Prepared,
     kp_axis: &[f64],
     ki_axis: &[f64],
     w: &[f64],
     w1: f64,
     region: DRegion,
 ) -> Result<Sweep> {
-    check_frequencies(w, w1)?;
+    let peaks = Peaks::new(plant, w, w1)?;
     if let Some(bad) = kp_axis.iter().chain(ki_axis).find(|v| !v.is_finite()) {
         return Err(Error::argument(
             "kp, ki",
             format!("must be finite, got {bad}"),
         ));
     }
-    if plant.has_delay() && region.zeta.is_some() {
-        return Err(Error::argument(
-            "zeta",
-            "a damping sector cannot hold with an exact delay",
-        ));
-    }
     let admit = Membership::new(plant, region)?;
     let stab = Stability::new(plant)?;
-    let peaks = Peaks {
-        plant,
-        fd: FrequencyData::new(plant, w),
-        w1,
-    };
     let (nx, ny) = (kp_axis.len(), ki_axis.len());
     let mut out = Sweep {
         j: vec![0.0; nx * ny],
@@ -208,19 +217,14 @@ pub fn sweep(
 
 /// J = sup |S(jω)| over the band and the frequency of the peak, per (kp, ki) pair.
 pub fn sensitivity_peak(
-    plant: &Plant,
+    plant: &Prepared,
     kp: &[f64],
     ki: &[f64],
     w: &[f64],
     w1: f64,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
-    check_frequencies(w, w1)?;
+    let peaks = Peaks::new(plant, w, w1)?;
     let stab = Stability::new(plant)?;
-    let peaks = Peaks {
-        plant,
-        fd: FrequencyData::new(plant, w),
-        w1,
-    };
     let stable = crate::map_pairs(kp, ki, |p, i, ws| stab.holds(p, i, f64::NAN, ws))?;
     let (mut j, mut w_peak) = (vec![0.0; kp.len()], vec![0.0; kp.len()]);
     let n = TILE * 4;

@@ -14,6 +14,7 @@ use crate::charpoly::CharPoly;
 use crate::error::{Error, Result};
 use crate::plant::Plant;
 use crate::poly;
+use crate::prepared::Prepared;
 use crate::roots::PADE_ORDER;
 use crate::sim::{closed_loop, realise, Input};
 use crate::sweep::Stability;
@@ -790,8 +791,7 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
 /// The highest frequency where the loop gain (|kp| + |ki|/ω)|G(jω)| still
 /// reaches LOOP_GAIN, on a log grid of six decades about the plant's scale
 /// (the plant's scale if it never falls that low).
-fn loop_band(plant: &Plant, kp: f64, ki: f64) -> f64 {
-    let scale = plant.frequency_scale();
+fn loop_band(plant: &Plant, scale: f64, kp: f64, ki: f64) -> f64 {
     (0..=120)
         .map(|k| scale * 10f64.powf(3.0 - 6.0 * k as f64 / 120.0))
         .find(|&w| (kp.abs() + ki.abs() / w) * plant.eval(C::new(0.0, w)).norm() >= LOOP_GAIN)
@@ -823,7 +823,13 @@ fn quantised(m: f64) -> usize {
 /// one given) with a step that gives `timing.steps` steps over it and
 /// resolves its fastest relevant root (ANGLE radians per step); with a delay
 /// the step divides the delay.
-pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Result<Vec<Metrics>> {
+pub fn time_sweep(
+    prepared: &Prepared,
+    kp: &[f64],
+    ki: &[f64],
+    timing: Timing,
+) -> Result<Vec<Metrics>> {
+    let plant = prepared.plant();
     let Timing {
         band,
         horizon,
@@ -855,13 +861,12 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
     // Stability by the certified count. A horizon and a step need only time
     // scales: the model's roots, or the certified ones where the model
     // disagrees with the verdict (a model root right of the axis).
-    let stab = Stability::new(plant)?;
-    let loops = (CharPoly::proportional(plant), CharPoly::new(plant));
+    let stab = Stability::new(prepared)?;
     let roots = crate::map_pairs(kp, ki, |p, i, ws| {
         if !stab.holds(p, i, f64::NAN, ws) {
             return (false, f64::NAN, 0.0);
         }
-        let loop_ = if i == 0.0 { &loops.0 } else { &loops.1 };
+        let loop_ = stab.finder(i).charpoly();
         let model = stab.finder(i).model_roots(p, i, ws);
         let a = model.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
         if a < 0.0 {
@@ -908,7 +913,7 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
             // The chain of delay roots reaches up to where the loop gain
             // fades; with a long delay it decays as slowly as the dominant
             // roots, beyond the Padé model's reach.
-            h = h.min(ANGLE / loop_band(plant, kp[i], ki[i]));
+            h = h.min(ANGLE / loop_band(plant, prepared.frequency_scale(), kp[i], ki[i]));
         }
         if plant.has_delay() {
             h = plant.delay() / quantised(plant.delay() / h).min(MAX_LAG) as f64;
@@ -956,7 +961,7 @@ mod tests {
     #[test]
     fn first_order_loop_has_closed_form_measures() {
         // G = 1/(s+1), kp = ki = 1: C G = 1/s, y_r = 1 - e^{-t}, y_d = t e^{-t}.
-        let p = Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap());
         let m = time_sweep(&p, &[1.0], &[1.0], timing(Some(12.0), 300)).unwrap();
         let m = m[0];
         assert!(m.stable && (m.horizon - 12.0).abs() < 1e-9);
@@ -1010,11 +1015,12 @@ mod tests {
     fn delay_loops_agree_with_a_fine_rk4_solve() {
         let cstr = Plant::new(&[1.308], &[13.515 * 6.241, 13.515 + 6.241, 1.0], 4.896).unwrap();
         let lag1 = Plant::new(&[1.0], &[2.0, 1.0], 1.0).unwrap();
-        for (p, kp, ki, span) in [(&cstr, 0.6, 0.04, 400.0), (&lag1, 0.5, 0.3, 60.0)] {
-            let m = time_sweep(p, &[kp], &[ki], timing(Some(span), 1500)).unwrap()[0];
-            let lag = p.delay() / m.step;
+        for (p, kp, ki, span) in [(cstr, 0.6, 0.04, 400.0), (lag1, 0.5, 0.3, 60.0)] {
+            let p = Prepared::new(p);
+            let m = time_sweep(&p, &[kp], &[ki], timing(Some(span), 1500)).unwrap()[0];
+            let lag = p.plant().delay() / m.step;
             assert!(m.step <= span / 1500.0 && (lag - lag.round()).abs() < 1e-9);
-            let want = reference_measures(p, kp, ki, span);
+            let want = reference_measures(p.plant(), kp, ki, span);
             let got = [
                 m.settling_time,
                 m.overshoot,
@@ -1029,7 +1035,7 @@ mod tests {
 
     #[test]
     fn unstable_loops_are_not_simulated() {
-        let p = Plant::new(&[1.0], &[10.0, 1.0], 2.0).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[10.0, 1.0], 2.0).unwrap());
         let m = time_sweep(&p, &[20.0, 1.0], &[20.0, 0.1], timing(None, 500)).unwrap();
         assert!(!m[0].stable && m[0].settling_time.is_infinite() && m[0].horizon == 0.0);
         assert!(m[1].stable && m[1].settling_time.is_finite());
@@ -1040,7 +1046,7 @@ mod tests {
     #[test]
     fn p_control_settles_to_its_offset() {
         // G = 1/(s+1), kp = 1, ki = 0: y_r = 0.5 (1 - e^{-2t}), y_d = 0.5 (1 - e^{-2t}).
-        let p = Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap());
         let m = time_sweep(&p, &[1.0], &[0.0], timing(Some(10.0), 400)).unwrap();
         let m = m[0];
         assert!((m.settling_time - 50f64.ln() / 2.0).abs() < 1e-7, "{m:?}");
@@ -1081,7 +1087,7 @@ mod tests {
 
     #[test]
     fn bad_timing_is_refused() {
-        let p = Plant::new(&[1.0], &[1.0, 1.0], 0.5).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[1.0, 1.0], 0.5).unwrap());
         assert!(time_sweep(&p, &[1.0], &[1.0], timing(Some(f64::NAN), 100)).is_err());
         assert!(time_sweep(&p, &[1.0], &[1.0], timing(None, 1)).is_err());
         let bad = Timing {
