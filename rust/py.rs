@@ -1,156 +1,71 @@
 //! The only file that knows Python: numpy arrays in and out, the
 //! interpreter released around every heavy call, core errors mapped to
 //! `hinfpi.errors`, and panics caught before they reach Python.
+//!
+//! `CorePlant` is built once per `hinfpi.Plant` and every call takes it, so
+//! the plant is validated, and its root finders and frequency data are
+//! set up, once rather than at each call.
 use crate::error::Error;
 use crate::region::{self, DRegion, Edge, Window};
 use crate::sim;
 use crate::timesweep;
 use crate::{DelayModel, Plant, Prepared};
-use numpy::{Complex64, PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{Complex64, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-/// A plant's (num, den) handed back to Python.
-type PolyPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+pyo3::import_exception!(hinfpi.errors, ArgumentError);
+pyo3::import_exception!(hinfpi.errors, PlantError);
+pyo3::import_exception!(hinfpi.errors, InternalError);
 
-fn py_error(py: Python<'_>, e: Error) -> PyErr {
-    let (class, text) = match &e {
-        Error::Plant(_) => ("PlantError", e.to_string()),
-        Error::Argument { .. } => ("ArgumentError", e.to_string()),
-    };
-    match py.import("hinfpi.errors").and_then(|m| m.getattr(class)) {
-        Ok(cls) => PyErr::from_value(
-            cls.call1((text,))
-                .unwrap_or_else(|err| err.into_value(py).into_bound(py).into_any()),
-        ),
-        Err(err) => err,
+impl From<Error> for PyErr {
+    fn from(e: Error) -> PyErr {
+        match e {
+            Error::Plant(_) => PlantError::new_err(e.to_string()),
+            Error::Argument { .. } => ArgumentError::new_err(e.to_string()),
+        }
     }
 }
+
+/// A float64 array argument.
+type Array<'py> = PyReadonlyArray1<'py, f64>;
+/// A polynomial pair, or J and its frequency, handed back to Python.
+type ArrayPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+/// The D-region as (sigma, zeta).
+type Region = (f64, Option<f64>);
+/// A frequency grid w and the band's upper edge w1 >= w.
+type Band<'py> = (Array<'py>, f64);
 
 /// Runs `f` without the interpreter, turning a panic into
 /// `hinfpi.errors.InternalError` rather than a crash.
 fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> crate::Result<T> + Send) -> PyResult<T> {
     match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
-        Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(py_error(py, e)),
+        Ok(result) => Ok(result?),
         Err(panic) => {
             let what = panic
                 .downcast_ref::<&str>()
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown".into());
-            let err = py
-                .import("hinfpi.errors")
-                .and_then(|m| m.getattr("InternalError"))
-                .and_then(|c| c.call1((format!("internal error in the Rust core: {what}"),)));
-            Err(match err {
-                Ok(v) => PyErr::from_value(v),
-                Err(e) => e,
-            })
+            Err(InternalError::new_err(format!(
+                "internal error in the Rust core: {what}"
+            )))
         }
     }
 }
 
-fn slice<'a>(a: &'a PyReadonlyArray1<'_, f64>, name: &'static str) -> PyResult<&'a [f64]> {
-    a.as_slice().map_err(|_| {
-        pyo3::exceptions::PyValueError::new_err(format!(
-            "{name}: must be a contiguous 1-D float64 array"
-        ))
-    })
+fn slice<'a>(a: &'a Array<'_>, name: &'static str) -> crate::Result<&'a [f64]> {
+    a.as_slice()
+        .map_err(|_| Error::argument(name, "must be a contiguous 1-D float64 array"))
 }
 
-fn plant(
-    py: Python<'_>,
-    num: &PyReadonlyArray1<'_, f64>,
-    den: &PyReadonlyArray1<'_, f64>,
-    delay: f64,
-) -> PyResult<Plant> {
-    Plant::new(slice(num, "num")?, slice(den, "den")?, delay).map_err(|e| py_error(py, e))
+/// The controllers (kp[i], ki[i]) as slices.
+fn gains<'a>(kp: &'a Array<'_>, ki: &'a Array<'_>) -> crate::Result<(&'a [f64], &'a [f64])> {
+    Ok((slice(kp, "kp")?, slice(ki, "ki")?))
 }
 
-#[pyfunction]
-fn validate_plant<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-) -> PyResult<PolyPair<'py>> {
-    let p = plant(py, &num, &den, delay)?;
-    Ok((
-        PyArray1::from_slice(py, p.num()),
-        PyArray1::from_slice(py, p.den()),
-    ))
-}
-
-#[pyfunction]
-fn freqresp<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    w: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
-    let p = plant(py, &num, &den, delay)?;
-    let w = slice(&w, "w")?;
-    let g = run(py, || Ok(crate::freqresp(&p, w)))?;
-    Ok(PyArray1::from_vec(py, g))
-}
-
-#[pyfunction]
-fn approximate<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    method: &str,
-    order: usize,
-) -> PyResult<PolyPair<'py>> {
-    let p = plant(py, &num, &den, delay)?;
-    let a = run(py, || p.approximate(DelayModel::from_name(method, order)?))?;
-    Ok((
-        PyArray1::from_slice(py, a.num()),
-        PyArray1::from_slice(py, a.den()),
-    ))
-}
-
-#[pyfunction]
-#[pyo3(signature = (num, den, delay, sigma, zeta, kp, ki))]
-#[allow(clippy::too_many_arguments)]
-fn contains<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    sigma: f64,
-    zeta: Option<f64>,
-    kp: PyReadonlyArray1<'py, f64>,
-    ki: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyArray1<bool>>> {
-    let p = plant(py, &num, &den, delay)?;
-    let (kp, ki) = (slice(&kp, "kp")?, slice(&ki, "ki")?);
-    let v = run(py, || {
-        crate::contains(&Prepared::new(p), DRegion::new(sigma, zeta)?, kp, ki)
-    })?;
-    Ok(PyArray1::from_vec(py, v))
-}
-
-#[pyfunction]
-fn abscissa<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    kp: PyReadonlyArray1<'py, f64>,
-    ki: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let p = plant(py, &num, &den, delay)?;
-    let (kp, ki) = (slice(&kp, "kp")?, slice(&ki, "ki")?);
-    let v = run(py, || crate::abscissa(&Prepared::new(p), kp, ki))?;
-    Ok(PyArray1::from_vec(py, v))
-}
-
-fn edge(kind: &str, value: f64) -> crate::Result<Edge> {
+fn parse_edge((kind, value): (&str, f64)) -> crate::Result<Edge> {
     match kind {
         "line" => Ok(Edge::Line { sigma: value }),
         "ray" => Ok(Edge::Ray { zeta: value }),
@@ -161,217 +76,238 @@ fn edge(kind: &str, value: f64) -> crate::Result<Edge> {
     }
 }
 
-/// The complex-root boundary on one edge, as rows (t, kp, ki). `stop=None`
-/// samples up to where the curve leaves the window for good.
-#[pyfunction]
-#[pyo3(signature = (num, den, delay, kind, value, start, stop, window, tol, max_points))]
-#[allow(clippy::too_many_arguments)]
-fn crb<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    kind: &str,
-    value: f64,
-    start: f64,
-    stop: Option<f64>,
-    window: (f64, f64, f64, f64),
-    tol: f64,
-    max_points: usize,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let p = plant(py, &num, &den, delay)?;
-    let win = Window {
-        kp: (window.0, window.1),
-        ki: (window.2, window.3),
-    };
-    let rows = run(py, || {
-        let e = edge(kind, value)?;
-        let stop = match stop {
-            Some(t) => t,
-            None => region::crb_extent(&p, e, &win).unwrap_or(1e4 * p.frequency_scale()),
+/// A validated plant with its precomputed root-finding and frequency data.
+#[pyclass(frozen, module = "hinfpi._native")]
+pub struct CorePlant(Prepared);
+
+#[pymethods]
+impl CorePlant {
+    #[new]
+    fn new(num: Array<'_>, den: Array<'_>, delay: f64) -> PyResult<Self> {
+        let plant = Plant::new(slice(&num, "num")?, slice(&den, "den")?, delay)?;
+        Ok(CorePlant(Prepared::new(plant)))
+    }
+
+    /// The numerator, leading zeros dropped.
+    #[getter]
+    fn num<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.0.plant().num())
+    }
+
+    /// The denominator, leading zeros dropped.
+    #[getter]
+    fn den<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.0.plant().den())
+    }
+
+    /// G(jω) with the exact delay.
+    fn freqresp<'py>(
+        &self,
+        py: Python<'py>,
+        w: Array<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
+        let w = slice(&w, "w")?;
+        let g = run(py, || Ok(crate::freqresp(self.0.plant(), w)))?;
+        Ok(PyArray1::from_vec(py, g))
+    }
+
+    /// (num, den) of the delay-free plant with the delay replaced by `method`.
+    fn approximate<'py>(
+        &self,
+        py: Python<'py>,
+        method: &str,
+        order: usize,
+    ) -> PyResult<ArrayPair<'py>> {
+        let model = DelayModel::from_name(method, order)?;
+        let a = run(py, || self.0.plant().approximate(model))?;
+        Ok((
+            PyArray1::from_slice(py, a.num()),
+            PyArray1::from_slice(py, a.den()),
+        ))
+    }
+
+    /// Membership of each (kp[i], ki[i]) in the D-region (sigma, zeta).
+    fn contains<'py>(
+        &self,
+        py: Python<'py>,
+        region: Region,
+        kp: Array<'py>,
+        ki: Array<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let (kp, ki) = gains(&kp, &ki)?;
+        let region = DRegion::new(region.0, region.1)?;
+        let v = run(py, || crate::contains(&self.0, region, kp, ki))?;
+        Ok(PyArray1::from_vec(py, v))
+    }
+
+    /// The certified spectral abscissa at each (kp[i], ki[i]).
+    fn abscissa<'py>(
+        &self,
+        py: Python<'py>,
+        kp: Array<'py>,
+        ki: Array<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (kp, ki) = gains(&kp, &ki)?;
+        let v = run(py, || crate::abscissa(&self.0, kp, ki))?;
+        Ok(PyArray1::from_vec(py, v))
+    }
+
+    /// The complex-root boundary on the edge (kind, value) for t in
+    /// (start, stop), as rows (t, kp, ki). `stop=None` samples up to where
+    /// the curve leaves the window for good.
+    fn crb<'py>(
+        &self,
+        py: Python<'py>,
+        edge: (&str, f64),
+        span: (f64, Option<f64>),
+        window: (f64, f64, f64, f64),
+        tol: f64,
+        max_points: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (e, (start, stop)) = (parse_edge(edge)?, span);
+        let win = Window {
+            kp: (window.0, window.1),
+            ki: (window.2, window.3),
         };
-        region::sample_crb(&p, e, (start, stop), &win, tol, max_points)
-    })?;
-    let rows: Vec<Vec<f64>> = rows.iter().map(|r| r.to_vec()).collect();
-    PyArray2::from_vec2(py, &rows)
-        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
-}
+        let p = self.0.plant();
+        let rows = run(py, || {
+            let stop = stop.unwrap_or_else(|| {
+                region::crb_extent(p, e, &win).unwrap_or(1e4 * self.0.frequency_scale())
+            });
+            region::sample_crb(p, e, (start, stop), &win, tol, max_points)
+        })?;
+        let n = rows.len();
+        PyArray1::from_iter(py, rows.into_iter().flatten()).reshape([n, 3])
+    }
 
-#[pyfunction]
-fn rrb(
-    py: Python<'_>,
-    num: PyReadonlyArray1<'_, f64>,
-    den: PyReadonlyArray1<'_, f64>,
-    delay: f64,
-    sigma: f64,
-) -> PyResult<(f64, f64, f64)> {
-    let p = plant(py, &num, &den, delay)?;
-    Ok(region::rrb_line(&p, sigma))
-}
+    /// The real-root boundary a·kp + b·ki + c = 0 for a root at -sigma, as (a, b, c).
+    fn rrb(&self, sigma: f64) -> (f64, f64, f64) {
+        region::rrb_line(self.0.plant(), sigma)
+    }
 
-#[pyfunction]
-fn frequency_scale(
-    py: Python<'_>,
-    num: PyReadonlyArray1<'_, f64>,
-    den: PyReadonlyArray1<'_, f64>,
-    delay: f64,
-) -> PyResult<f64> {
-    let p = plant(py, &num, &den, delay)?;
-    run(py, || Ok(p.frequency_scale()))
-}
+    /// The largest modulus among the plant's poles, zeros and 1/delay.
+    fn frequency_scale(&self, py: Python<'_>) -> PyResult<f64> {
+        run(py, || Ok(self.0.frequency_scale()))
+    }
 
-#[pyfunction]
-#[pyo3(signature = (num, den, delay, kp, ki, w, w1))]
-#[allow(clippy::too_many_arguments)]
-fn sensitivity_peak<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    kp: PyReadonlyArray1<'py, f64>,
-    ki: PyReadonlyArray1<'py, f64>,
-    w: PyReadonlyArray1<'py, f64>,
-    w1: f64,
-) -> PyResult<PolyPair<'py>> {
-    let p = plant(py, &num, &den, delay)?;
-    let (kp, ki, w) = (slice(&kp, "kp")?, slice(&ki, "ki")?, slice(&w, "w")?);
-    let (j, wp) = run(py, || {
-        crate::sweep::sensitivity_peak(&Prepared::new(p), kp, ki, w, w1)
-    })?;
-    Ok((PyArray1::from_vec(py, j), PyArray1::from_vec(py, wp)))
-}
+    /// J = sup |S(jω)| over the band (0, w1] and its frequency, per (kp[i], ki[i]),
+    /// located on the grid `w` and refined.
+    fn sensitivity_peak<'py>(
+        &self,
+        py: Python<'py>,
+        band: Band<'py>,
+        kp: Array<'py>,
+        ki: Array<'py>,
+    ) -> PyResult<ArrayPair<'py>> {
+        let (kp, ki) = gains(&kp, &ki)?;
+        let (w, w1) = (slice(&band.0, "w")?, band.1);
+        let (j, wp) = run(py, || {
+            crate::sweep::sensitivity_peak(&self.0, kp, ki, w, w1)
+        })?;
+        Ok((PyArray1::from_vec(py, j), PyArray1::from_vec(py, wp)))
+    }
 
-/// The grid kp × ki: (J, peak frequency, abscissa, admissible), each flat
-/// and row-major over (ki, kp).
-#[pyfunction]
-#[pyo3(signature = (num, den, delay, kp, ki, w, w1, sigma, zeta))]
-#[allow(clippy::too_many_arguments)]
-fn sweep<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    kp: PyReadonlyArray1<'py, f64>,
-    ki: PyReadonlyArray1<'py, f64>,
-    w: PyReadonlyArray1<'py, f64>,
-    w1: f64,
-    sigma: f64,
-    zeta: Option<f64>,
-) -> PyResult<Bound<'py, PyTuple>> {
-    let p = plant(py, &num, &den, delay)?;
-    let (kp, ki, w) = (slice(&kp, "kp")?, slice(&ki, "ki")?, slice(&w, "w")?);
-    let s = run(py, || {
-        crate::sweep::sweep(&Prepared::new(p), kp, ki, w, w1, DRegion::new(sigma, zeta)?)
-    })?;
-    PyTuple::new(
-        py,
-        [
-            PyArray1::from_vec(py, s.j).into_any(),
-            PyArray1::from_vec(py, s.w_peak).into_any(),
-            PyArray1::from_vec(py, s.abscissa).into_any(),
-            PyArray1::from_vec(py, s.admissible).into_any(),
-        ],
-    )
-}
+    /// The grid kp × ki: (J, peak frequency, abscissa, admissible in the
+    /// D-region), each flat and row-major over (ki, kp).
+    fn sweep<'py>(
+        &self,
+        py: Python<'py>,
+        band: Band<'py>,
+        region: Region,
+        kp: Array<'py>,
+        ki: Array<'py>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let (kp, ki) = gains(&kp, &ki)?;
+        let (w, w1) = (slice(&band.0, "w")?, band.1);
+        let region = DRegion::new(region.0, region.1)?;
+        let s = run(py, || crate::sweep::sweep(&self.0, kp, ki, w, w1, region))?;
+        PyTuple::new(
+            py,
+            [
+                PyArray1::from_vec(py, s.j).into_any(),
+                PyArray1::from_vec(py, s.w_peak).into_any(),
+                PyArray1::from_vec(py, s.abscissa).into_any(),
+                PyArray1::from_vec(py, s.admissible).into_any(),
+            ],
+        )
+    }
 
-/// Step response: (t, y, u) on t_k = k·h, k = 0..=steps, then (y, u) at the times `at`.
-#[pyfunction]
-#[pyo3(signature = (num, den, delay, kp, ki, load, h, steps, at))]
-#[allow(clippy::too_many_arguments)]
-fn step_response<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    kp: f64,
-    ki: f64,
-    load: bool,
-    h: f64,
-    steps: usize,
-    at: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyTuple>> {
-    let p = plant(py, &num, &den, delay)?;
-    let input = if load {
-        sim::Input::Load
-    } else {
-        sim::Input::Reference
-    };
-    let at = slice(&at, "t")?;
-    let (r, s) = run(py, || sim::step_response(&p, kp, ki, input, h, steps, at))?;
-    PyTuple::new(
-        py,
-        [
-            PyArray1::from_vec(py, r.t),
-            PyArray1::from_vec(py, r.y),
-            PyArray1::from_vec(py, r.u),
-            PyArray1::from_vec(py, s.y),
-            PyArray1::from_vec(py, s.u),
-        ],
-    )
-}
+    /// Step response of the PI (kp, ki): (t, y, u) on t_k = k·h,
+    /// k = 0..=steps, then (y, u) at the times `at`.
+    fn step_response<'py>(
+        &self,
+        py: Python<'py>,
+        pi: (f64, f64),
+        load: bool,
+        h: f64,
+        steps: usize,
+        at: Array<'py>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let input = if load {
+            sim::Input::Load
+        } else {
+            sim::Input::Reference
+        };
+        let at = slice(&at, "t")?;
+        let p = self.0.plant();
+        let (r, s) = run(py, || {
+            sim::step_response(p, pi.0, pi.1, input, h, steps, at)
+        })?;
+        PyTuple::new(
+            py,
+            [r.t, r.y, r.u, s.y, s.u].map(|v| PyArray1::from_vec(py, v)),
+        )
+    }
 
-/// Measures of the responses of every (kp[i], ki[i]): settling_time,
-/// overshoot, rise_time, iae, load_iae, load_peak, load_recovery_time,
-/// horizon, step (float arrays) and stable (bool).
-#[pyfunction]
-#[pyo3(signature = (num, den, delay, kp, ki, band, horizon, steps, cap))]
-#[allow(clippy::too_many_arguments)]
-fn time_sweep<'py>(
-    py: Python<'py>,
-    num: PyReadonlyArray1<'py, f64>,
-    den: PyReadonlyArray1<'py, f64>,
-    delay: f64,
-    kp: PyReadonlyArray1<'py, f64>,
-    ki: PyReadonlyArray1<'py, f64>,
-    band: f64,
-    horizon: Option<f64>,
-    steps: usize,
-    cap: Option<f64>,
-) -> PyResult<Bound<'py, PyTuple>> {
-    let p = plant(py, &num, &den, delay)?;
-    let (kp, ki) = (slice(&kp, "kp")?, slice(&ki, "ki")?);
-    let timing = timesweep::Timing {
-        band,
-        horizon,
-        steps,
-        cap,
-    };
-    let m = run(py, || {
-        timesweep::time_sweep(&Prepared::new(p), kp, ki, timing)
-    })?;
-    let column =
-        |f: fn(&timesweep::Metrics) -> f64| PyArray1::from_iter(py, m.iter().map(f)).into_any();
-    let mut out = vec![
-        column(|m| m.settling_time),
-        column(|m| m.overshoot),
-        column(|m| m.rise_time),
-        column(|m| m.iae),
-        column(|m| m.load_iae),
-        column(|m| m.load_peak),
-        column(|m| m.load_recovery_time),
-        column(|m| m.horizon),
-        column(|m| m.step),
-    ];
-    out.push(PyArray1::from_iter(py, m.iter().map(|m| m.stable)).into_any());
-    PyTuple::new(py, out)
+    /// Measures of the responses of every (kp[i], ki[i]) under `timing` =
+    /// (band, horizon, steps, cap): settling_time, overshoot, rise_time, iae,
+    /// load_iae, load_peak, load_recovery_time, horizon, step (float
+    /// arrays) and stable (bool).
+    fn time_sweep<'py>(
+        &self,
+        py: Python<'py>,
+        kp: Array<'py>,
+        ki: Array<'py>,
+        timing: (f64, Option<f64>, usize, Option<f64>),
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let (kp, ki) = gains(&kp, &ki)?;
+        let (band, horizon, steps, cap) = timing;
+        let timing = timesweep::Timing {
+            band,
+            horizon,
+            steps,
+            cap,
+        };
+        let m = run(py, || timesweep::time_sweep(&self.0, kp, ki, timing))?;
+        let column =
+            |f: fn(&timesweep::Metrics) -> f64| PyArray1::from_iter(py, m.iter().map(f)).into_any();
+        let mut out = vec![
+            column(|m| m.settling_time),
+            column(|m| m.overshoot),
+            column(|m| m.rise_time),
+            column(|m| m.iae),
+            column(|m| m.load_iae),
+            column(|m| m.load_peak),
+            column(|m| m.load_recovery_time),
+            column(|m| m.horizon),
+            column(|m| m.step),
+        ];
+        out.push(PyArray1::from_iter(py, m.iter().map(|m| m.stable)).into_any());
+        PyTuple::new(py, out)
+    }
 }
 
 #[pymodule]
-fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(validate_plant, m)?)?;
-    m.add_function(wrap_pyfunction!(freqresp, m)?)?;
-    m.add_function(wrap_pyfunction!(approximate, m)?)?;
-    m.add_function(wrap_pyfunction!(contains, m)?)?;
-    m.add_function(wrap_pyfunction!(abscissa, m)?)?;
-    m.add_function(wrap_pyfunction!(crb, m)?)?;
-    m.add_function(wrap_pyfunction!(rrb, m)?)?;
-    m.add_function(wrap_pyfunction!(frequency_scale, m)?)?;
-    m.add_function(wrap_pyfunction!(sensitivity_peak, m)?)?;
-    m.add_function(wrap_pyfunction!(sweep, m)?)?;
-    m.add_function(wrap_pyfunction!(step_response, m)?)?;
-    m.add_function(wrap_pyfunction!(time_sweep, m)?)?;
-    m.add("PARALLEL_THRESHOLD", crate::PARALLEL_THRESHOLD)?;
-    // The one place the version is written is Cargo.toml.
-    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    Ok(())
+mod _native {
+    #[pymodule_export]
+    use super::CorePlant;
+
+    /// Below this many points the work runs on the calling thread.
+    #[pymodule_export]
+    const PARALLEL_THRESHOLD: usize = crate::PARALLEL_THRESHOLD;
+
+    /// The one place the version is written is Cargo.toml.
+    #[pymodule_export]
+    #[allow(non_upper_case_globals)]
+    const __version__: &str = env!("CARGO_PKG_VERSION");
 }

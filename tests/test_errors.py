@@ -111,11 +111,11 @@ def test_sigma_beyond_reach_is_empty_not_an_error():
 def test_native_errors_map_to_hinfpi_errors():
     from hinfpi import _native
 
-    one = np.ones(1)
+    core = _native.CorePlant(np.ones(1), np.ones(2), 1.0)
     with pytest.raises(ArgumentError, match="method"):
-        _native.approximate(one, np.ones(2), 1.0, "bessel", 2)
+        core.approximate("bessel", 2)
     with pytest.raises(ArgumentError, match="kp, ki"):
-        _native.abscissa(one, np.ones(2), 0.0, np.ones(2), np.ones(3))
+        core.abscissa(np.ones(2), np.ones(3))
 
 
 def _module(name):

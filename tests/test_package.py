@@ -9,9 +9,14 @@ from hinfpi import _native
 
 def test_stub_lists_every_native_function():
     stub = Path(hinfpi.__file__).with_name("_native.pyi")
-    names = {n.name for n in ast.parse(stub.read_text()).body if isinstance(n, ast.FunctionDef)}
+    body = ast.parse(stub.read_text()).body
+    defs = {n.name: n for n in body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
     real = {n for n in dir(_native) if not n.startswith("_") and callable(getattr(_native, n))}
-    assert names == real
+    assert set(defs) == real
+    for cls in (n for n in defs.values() if isinstance(n, ast.ClassDef)):
+        stubbed = {m.name for m in cls.body if isinstance(m, ast.FunctionDef)}
+        public = {m for m in dir(getattr(_native, cls.name)) if not m.startswith("_")}
+        assert stubbed - {"__init__"} == public
 
 
 def test_public_names_exist_and_are_typed():
@@ -28,7 +33,8 @@ def test_core_errors_arrive_as_hinfpi_errors():
     from hinfpi.errors import ArgumentError
 
     with pytest.raises(ArgumentError, match="omega"):
-        _native.crb(np.ones(1), np.ones(2), 0.0, "line", 0.0, 2.0, 1.0, (0, 1, 0, 1), 1e-3, 10)
+        core = _native.CorePlant(np.ones(1), np.ones(2), 0.0)
+        core.crb(("line", 0.0), (2.0, 1.0), (0, 1, 0, 1), 1e-3, 10)
 
 
 def test_every_imported_package_is_a_declared_dependency():

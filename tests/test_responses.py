@@ -161,12 +161,10 @@ def test_requested_times_on_a_delay_loop_match_a_finer_solve(name, kp, ki):
     k = k[k % 8 != 0]
     t = np.concatenate([[0.0], k * fine])
     for load in (False, True):
-        _, _, _, y, u = _native.step_response(
-            plant.num, plant.den, plant.delay, kp, ki, load, coarse, round(horizon / coarse), t
-        )
-        _, y_ref, u_ref, _, _ = _native.step_response(
-            plant.num, plant.den, plant.delay, kp, ki, load, fine, round(horizon / fine), t[:0]
-        )
+        core = _native.CorePlant(plant.num, plant.den, plant.delay)
+        _, _, _, y, u = core.step_response((kp, ki), load, coarse, round(horizon / coarse), t)
+        fine_run = core.step_response((kp, ki), load, fine, round(horizon / fine), t[:0])
+        y_ref, u_ref = fine_run[1], fine_run[2]
         np.testing.assert_allclose(y[1:], y_ref[k], rtol=0, atol=3e-10)
         np.testing.assert_allclose(u[1:], u_ref[k], rtol=0, atol=3e-10)
 

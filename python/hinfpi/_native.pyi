@@ -6,103 +6,46 @@ from numpy.typing import NDArray
 PARALLEL_THRESHOLD: int
 __version__: str
 
-def validate_plant(
-    num: NDArray[np.float64], den: NDArray[np.float64], delay: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
-def freqresp(
-    num: NDArray[np.float64], den: NDArray[np.float64], delay: float, w: NDArray[np.float64]
-) -> NDArray[np.complex128]: ...
-def approximate(
-    num: NDArray[np.float64], den: NDArray[np.float64], delay: float, method: str, order: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
-def contains(
-    num: NDArray[np.float64],
-    den: NDArray[np.float64],
-    delay: float,
-    sigma: float,
-    zeta: float | None,
-    kp: NDArray[np.float64],
-    ki: NDArray[np.float64],
-) -> NDArray[np.bool_]: ...
-def abscissa(
-    num: NDArray[np.float64],
-    den: NDArray[np.float64],
-    delay: float,
-    kp: NDArray[np.float64],
-    ki: NDArray[np.float64],
-) -> NDArray[np.float64]: ...
-def crb(
-    num: NDArray[np.float64],
-    den: NDArray[np.float64],
-    delay: float,
-    kind: str,
-    value: float,
-    start: float,
-    stop: float | None,
-    window: tuple[float, float, float, float],
-    tol: float,
-    max_points: int,
-) -> NDArray[np.float64]: ...
-def rrb(
-    num: NDArray[np.float64], den: NDArray[np.float64], delay: float, sigma: float
-) -> tuple[float, float, float]: ...
-def frequency_scale(num: NDArray[np.float64], den: NDArray[np.float64], delay: float) -> float: ...
-def sensitivity_peak(
-    num: NDArray[np.float64],
-    den: NDArray[np.float64],
-    delay: float,
-    kp: NDArray[np.float64],
-    ki: NDArray[np.float64],
-    w: NDArray[np.float64],
-    w1: float,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
-def sweep(
-    num: NDArray[np.float64],
-    den: NDArray[np.float64],
-    delay: float,
-    kp: NDArray[np.float64],
-    ki: NDArray[np.float64],
-    w: NDArray[np.float64],
-    w1: float,
-    sigma: float,
-    zeta: float | None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]: ...
-def step_response(
-    num: NDArray[np.float64],
-    den: NDArray[np.float64],
-    delay: float,
-    kp: float,
-    ki: float,
-    load: bool,
-    h: float,
-    steps: int,
-    at: NDArray[np.float64],
-) -> tuple[
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-]: ...
-def time_sweep(
-    num: NDArray[np.float64],
-    den: NDArray[np.float64],
-    delay: float,
-    kp: NDArray[np.float64],
-    ki: NDArray[np.float64],
-    band: float,
-    horizon: float | None,
-    steps: int,
-    cap: float | None,
-) -> tuple[
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.bool_],
-]: ...
+Floats = NDArray[np.float64]
+#: The D-region (sigma, zeta).
+Region = tuple[float, float | None]
+#: A frequency grid w and the band's upper edge w1 >= max(w).
+Band = tuple[Floats, float]
+
+class CorePlant:
+    """A validated plant with its precomputed root-finding and frequency data."""
+
+    def __init__(self, num: Floats, den: Floats, delay: float) -> None: ...
+    @property
+    def num(self) -> Floats: ...
+    @property
+    def den(self) -> Floats: ...
+    def freqresp(self, w: Floats) -> NDArray[np.complex128]: ...
+    def approximate(self, method: str, order: int) -> tuple[Floats, Floats]: ...
+    def contains(self, region: Region, kp: Floats, ki: Floats) -> NDArray[np.bool_]: ...
+    def abscissa(self, kp: Floats, ki: Floats) -> Floats: ...
+    def crb(
+        self,
+        edge: tuple[str, float],
+        span: tuple[float, float | None],
+        window: tuple[float, float, float, float],
+        tol: float,
+        max_points: int,
+    ) -> Floats: ...
+    def rrb(self, sigma: float) -> tuple[float, float, float]: ...
+    def frequency_scale(self) -> float: ...
+    def sensitivity_peak(self, band: Band, kp: Floats, ki: Floats) -> tuple[Floats, Floats]: ...
+    def sweep(
+        self, band: Band, region: Region, kp: Floats, ki: Floats
+    ) -> tuple[Floats, Floats, Floats, NDArray[np.bool_]]: ...
+    def step_response(
+        self, pi: tuple[float, float], load: bool, h: float, steps: int, at: Floats
+    ) -> tuple[Floats, Floats, Floats, Floats, Floats]: ...
+    def time_sweep(
+        self,
+        kp: Floats,
+        ki: Floats,
+        timing: tuple[float, float | None, int, float | None],
+    ) -> tuple[
+        Floats, Floats, Floats, Floats, Floats, Floats, Floats, Floats, Floats, NDArray[np.bool_]
+    ]: ...

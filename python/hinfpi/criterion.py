@@ -9,7 +9,6 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _native
 from ._arrays import finite_array, gain_pair, integer
 from .checks import check_plant, check_w1
 from .controller import PI, gains
@@ -142,7 +141,7 @@ def sensitivity_peak(
         if w is None
         else np.ascontiguousarray(finite_array(w, "w").ravel())
     )
-    j, wp = _native.sensitivity_peak(plant.num, plant.den, plant.delay, p, i, grid, w1)
+    j, wp = plant._core.sensitivity_peak((grid, w1), p, i)
     return j.reshape(shape), wp.reshape(shape)
 
 

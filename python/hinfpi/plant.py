@@ -49,12 +49,16 @@ class Plant:
         if n.ndim != 1 or d.ndim != 1:
             raise PlantError("num, den: must be 1-D coefficient sequences (SISO)")
         delay = real_number(delay, "delay", minimum=0.0)
-        n, d = _native.validate_plant(n, d, delay)
+        core = _native.CorePlant(n, d, delay)
+        n, d = core.num, core.den
         n.setflags(write=False)
         d.setflags(write=False)
         object.__setattr__(self, "num", n)
         object.__setattr__(self, "den", d)
         object.__setattr__(self, "delay", delay)
+        # The core's copy, with the set-up every native call reuses; not a
+        # field, so equality, hashing and pickling go by (num, den, delay).
+        object.__setattr__(self, "_core", core)
 
     # Constructors -------------------------------------------------------
 
@@ -118,7 +122,7 @@ class Plant:
     def freqresp(self, w: ArrayLike) -> NDArray[np.complex128]:
         """``G(jω)`` with the exact delay, the shape of ``w``."""
         w = finite_array(w, "w")
-        g = _native.freqresp(self.num, self.den, self.delay, np.ascontiguousarray(w.ravel()))
+        g = self._core.freqresp(np.ascontiguousarray(w.ravel()))
         return g.reshape(w.shape)
 
     def approximate(self, method: DelayModel) -> Plant:
@@ -132,7 +136,7 @@ class Plant:
             raise ArgumentTypeError(
                 f"method: must be Pade, PadeCascade, Laguerre or Kautz, got {method!r}"
             )
-        num, den = _native.approximate(self.num, self.den, self.delay, method.method, method.order)
+        num, den = self._core.approximate(method.method, method.order)
         return Plant(num, den, 0.0)
 
     def to_control(self) -> Any:

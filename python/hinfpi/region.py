@@ -18,7 +18,6 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from . import _native
 from ._arrays import gain_pair, interval
 from ._json import dumps
 from .checks import check_plant, check_spec
@@ -162,7 +161,7 @@ def contains(
     plant = check_plant(plant)
     sigma, zeta = check_spec(sigma, zeta)
     p, i, shape = gain_pair(kp, ki)
-    out = _native.contains(plant.num, plant.den, plant.delay, sigma, zeta, p, i)
+    out = plant._core.contains((sigma, zeta), p, i)
     return out.reshape(shape)
 
 
@@ -198,9 +197,7 @@ def _complex_boundary(
     rows, roots = [], []
     for kind, value, start, stop in _edges(sigma, zeta):
         t0 = start if start is not None else 1e-7 * scale
-        r = _native.crb(
-            plant.num, plant.den, plant.delay, kind, value, t0, stop, window, tol, _MAX_POINTS
-        )
+        r = plant._core.crb((kind, value), (t0, stop), window, tol, _MAX_POINTS)
         rows.append(r[:, 1:])
         roots.append(_edge_points(kind, value, r[:, 0]))
     kpki = np.concatenate(rows)
@@ -280,9 +277,9 @@ def _decompose(
     plant: Plant, sigma: float, zeta: float | None, window: tuple[float, float, float, float]
 ) -> tuple[tuple[Curve, ...], Any]:
     """Curves in the window, and the union of the admissible cells."""
-    scale = _native.frequency_scale(plant.num, plant.den, plant.delay)
+    scale = plant._core.frequency_scale()
     crb = _complex_boundary(plant, sigma, zeta, window, SAMPLING_TOL, scale)
-    a, b, c = _native.rrb(plant.num, plant.den, plant.delay, sigma)
+    a, b, c = plant._core.rrb(sigma)
     rrb = _line_through(a, b, c, window)
     curves = [crb]
     if rrb is not None:
@@ -308,7 +305,7 @@ def _first_arch_window(
     """A provisional window: the complex-root boundary from its start on the
     real-root boundary to where it first crosses that line again (the arch
     that bounds the usual stability region), padded."""
-    scale = _native.frequency_scale(plant.num, plant.den, plant.delay)
+    scale = plant._core.frequency_scale()
     stop = 10.0 * scale
     if plant.has_delay:
         stop = max(stop, 8.0 * math.pi / plant.delay)
@@ -316,14 +313,12 @@ def _first_arch_window(
     for kind, value, start, end in _edges(sigma, zeta):
         t0 = start if start is not None else 1e-7 * scale
         t1 = end if end is not None else max(stop, 2.0 * t0)
-        r = _native.crb(
-            plant.num, plant.den, plant.delay, kind, value, t0, t1, (-1, 1, -1, 1), 1e300, 1
-        )
+        r = plant._core.crb((kind, value), (t0, t1), (-1, 1, -1, 1), 1e300, 1)
         pts.append(r)
     rows = np.concatenate(pts)
     rows = rows[np.all(np.isfinite(rows), axis=1)]
     xy = rows[:, 1:]
-    a, b, c = _native.rrb(plant.num, plant.den, plant.delay, sigma)
+    a, b, c = plant._core.rrb(sigma)
     res = a * xy[:, 0] + b * xy[:, 1] + c
     big = np.abs(res) > 1e-8 * (np.abs(a * xy[:, 0]) + np.abs(b * xy[:, 1]) + abs(c) + 1e-300)
     sign = np.sign(res)

@@ -9,7 +9,6 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _native
 from ._arrays import finite_array, real_number
 from ._json import dumps, jsonable
 from .checks import check_plant
@@ -240,16 +239,8 @@ def step_response(
             f"(the fastest pole) needs {steps:.3g} steps, more than {MAX_STEPS:.0e}; pass a "
             "shorter t, or drop poles far faster than the loop from the model"
         )
-    tt, y, u, y_at, u_at = _native.step_response(
-        plant.num,
-        plant.den,
-        plant.delay,
-        kp,
-        ki,
-        input == "load",
-        h,
-        steps,
-        np.ascontiguousarray(times),
+    tt, y, u, y_at, u_at = plant._core.step_response(
+        (kp, ki), input == "load", h, steps, np.ascontiguousarray(times)
     )
     final = final_value(plant, kp, ki, input)
     if input == "reference":

@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _native
 from ._arrays import gain_pair
 from ._json import dumps
 from .checks import check_plant
@@ -58,7 +57,7 @@ def abscissa(
         return np.maximum.reduce([abscissa(p, kp, ki) for p in plant])
     plant = check_plant(plant)
     p, i, shape = gain_pair(*gains(kp, ki))
-    out = _native.abscissa(plant.num, plant.den, plant.delay, p, i).reshape(shape)
+    out = plant._core.abscissa(p, i).reshape(shape)
     bad = int(np.count_nonzero(np.isnan(out)))
     if bad:
         warnings.warn(
@@ -156,7 +155,7 @@ def _minimise_abscissa(
             v = float(abscissa(plant, kp0 + x[0] * w, ki0 + x[1] * h))
         return v if math.isfinite(v) else math.inf
 
-    scale = _native.frequency_scale(plant.num, plant.den, plant.delay)
+    scale = plant._core.frequency_scale()
     runs = [
         minimize(
             f,

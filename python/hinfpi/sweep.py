@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _native
 from ._arrays import finite_array
 from ._json import dumps, jsonable
 from .checks import check_plant, check_spec, check_w1
@@ -188,7 +187,7 @@ def grid_maps(
             g = frequency_grid(p, corners_p, corners_i, w1=w1)
         else:
             g = np.ascontiguousarray(finite_array(g, "w").ravel())
-        out = _native.sweep(p.num, p.den, p.delay, kp, ki, g, w1, sigma, zeta)
+        out = p._core.sweep((g, w1), (sigma, zeta), kp, ki)
         maps.append([x.reshape(shape) for x in out])
         grids.append(g)
     j = np.stack([m[0] for m in maps])

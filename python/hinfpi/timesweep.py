@@ -9,7 +9,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _native
 from ._arrays import finite_array, integer, real_number
 from ._json import dumps, jsonable
 from .checks import check_plant
@@ -167,9 +166,7 @@ def measure_pairs(
         raise ArgumentError(f"band: must lie in (0, 1), got {band}")
     t, max_horizon = (_horizon(v, name) for v, name in ((t, "t"), (max_horizon, "max_horizon")))
     steps = integer(steps, "steps", minimum=2, maximum=2_000_000)
-    *maps, stable = _native.time_sweep(
-        plant.num, plant.den, plant.delay, p, i, band, t, steps, max_horizon
-    )
+    *maps, stable = plant._core.time_sweep(p, i, (band, t, steps, max_horizon))
     return {"stable": stable, **dict(zip(MEASURES, maps, strict=True))}
 
 
