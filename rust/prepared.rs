@@ -9,9 +9,8 @@ use crate::plant::Plant;
 use crate::roots::RootFinder;
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 
-/// Grids longer than this are not kept: the cache would hold 40 bytes a
-/// frequency for the plant's lifetime, and so long a grid's own sweep
-/// dwarfs evaluating it.
+/// Grids longer than this are not kept, so that a plant does not hold a
+/// one-off fine grid (40 bytes a frequency) for its lifetime.
 const CACHED_GRID: usize = 1 << 16;
 
 pub struct Prepared {
