@@ -15,6 +15,7 @@ use crate::charpoly::CharPoly;
 use crate::error::{Error, Result};
 use crate::plant::Plant;
 use crate::poly;
+use crate::prepared::Prepared;
 use crate::roots::PADE_ORDER;
 use crate::sim::{closed_loop, realise, Input};
 use crate::sweep::Stability;
@@ -1091,8 +1092,7 @@ struct LoopBand {
 }
 
 impl LoopBand {
-    fn new(plant: &Plant) -> Self {
-        let scale = plant.frequency_scale();
+    fn new(plant: &Plant, scale: f64) -> Self {
         let gains = (0..=120)
             .map(|k| {
                 let w = scale * 10f64.powf(3.0 - 6.0 * k as f64 / 120.0);
@@ -1137,7 +1137,13 @@ fn quantised(m: f64) -> usize {
 /// one given) with a step that gives `timing.steps` steps over it and
 /// resolves its fastest relevant root (ANGLE radians per step); with a delay
 /// the step divides the delay.
-pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Result<Vec<Metrics>> {
+pub fn time_sweep(
+    prepared: &Prepared,
+    kp: &[f64],
+    ki: &[f64],
+    timing: Timing,
+) -> Result<Vec<Metrics>> {
+    let plant = prepared.plant();
     let Timing {
         band,
         horizon,
@@ -1169,13 +1175,12 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
     // Stability by the certified count. A horizon and a step need only time
     // scales: the model's roots, or the certified ones where the model
     // disagrees with the verdict (a model root right of the axis).
-    let stab = Stability::new(plant)?;
-    let loops = (CharPoly::proportional(plant), CharPoly::new(plant));
+    let stab = Stability::new(prepared)?;
     let roots = crate::map_pairs(kp, ki, |p, i, ws| {
         if !stab.holds(p, i, f64::NAN, ws) {
             return (false, f64::NAN, 0.0);
         }
-        let loop_ = if i == 0.0 { &loops.0 } else { &loops.1 };
+        let loop_ = stab.finder(i).charpoly();
         let model = stab.finder(i).model_roots(p, i, ws);
         let a = model.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
         if a < 0.0 {
@@ -1200,7 +1205,9 @@ pub fn time_sweep(plant: &Plant, kp: &[f64], ki: &[f64], timing: Timing) -> Resu
         .filter(|t| t.is_finite())
         .fold(0.0, f64::max);
     let sim = Simulator { plant, band };
-    let loop_band = plant.has_delay().then(|| LoopBand::new(plant));
+    let loop_band = plant
+        .has_delay()
+        .then(|| LoopBand::new(plant, prepared.frequency_scale()));
     let mut out = vec![Metrics::default(); kp.len()];
     let mut failed = false;
     for (i, (o, &(stable, a, speed))) in out.iter_mut().zip(&roots).enumerate() {
@@ -1310,7 +1317,7 @@ mod tests {
     #[test]
     fn first_order_loop_has_closed_form_measures() {
         // G = 1/(s+1), kp = ki = 1: C G = 1/s, y_r = 1 - e^{-t}, y_d = t e^{-t}.
-        let p = Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap());
         let m = time_sweep(&p, &[1.0], &[1.0], timing(Some(12.0), 300)).unwrap();
         let m = m[0];
         assert!(m.stable && (m.horizon - 12.0).abs() < 1e-9);
@@ -1364,11 +1371,12 @@ mod tests {
     fn delay_loops_agree_with_a_fine_rk4_solve() {
         let cstr = Plant::new(&[1.308], &[13.515 * 6.241, 13.515 + 6.241, 1.0], 4.896).unwrap();
         let lag1 = Plant::new(&[1.0], &[2.0, 1.0], 1.0).unwrap();
-        for (p, kp, ki, span) in [(&cstr, 0.6, 0.04, 400.0), (&lag1, 0.5, 0.3, 60.0)] {
-            let m = time_sweep(p, &[kp], &[ki], timing(Some(span), 1500)).unwrap()[0];
-            let lag = p.delay() / m.step;
+        for (p, kp, ki, span) in [(cstr, 0.6, 0.04, 400.0), (lag1, 0.5, 0.3, 60.0)] {
+            let p = Prepared::new(p);
+            let m = time_sweep(&p, &[kp], &[ki], timing(Some(span), 1500)).unwrap()[0];
+            let lag = p.plant().delay() / m.step;
             assert!(m.step <= span / 1500.0 && (lag - lag.round()).abs() < 1e-9);
-            let want = reference_measures(p, kp, ki, span);
+            let want = reference_measures(p.plant(), kp, ki, span);
             let got = [
                 m.settling_time,
                 m.overshoot,
@@ -1383,7 +1391,7 @@ mod tests {
 
     #[test]
     fn unstable_loops_are_not_simulated() {
-        let p = Plant::new(&[1.0], &[10.0, 1.0], 2.0).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[10.0, 1.0], 2.0).unwrap());
         let m = time_sweep(&p, &[20.0, 1.0], &[20.0, 0.1], timing(None, 500)).unwrap();
         assert!(!m[0].stable && m[0].settling_time.is_infinite() && m[0].horizon == 0.0);
         assert!(m[1].stable && m[1].settling_time.is_finite());
@@ -1394,7 +1402,7 @@ mod tests {
     #[test]
     fn p_control_settles_to_its_offset() {
         // G = 1/(s+1), kp = 1, ki = 0: y_r = 0.5 (1 - e^{-2t}), y_d = 0.5 (1 - e^{-2t}).
-        let p = Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[1.0, 1.0], 0.0).unwrap());
         let m = time_sweep(&p, &[1.0], &[0.0], timing(Some(10.0), 400)).unwrap();
         let m = m[0];
         assert!((m.settling_time - 50f64.ln() / 2.0).abs() < 1e-7, "{m:?}");
@@ -1451,7 +1459,7 @@ mod tests {
         // by the sample peak instead, a sample just inside the refined band
         // counted as out, and the recovery came out at a sample: 72.21 for
         // 70.03 at the default steps.
-        let p = Plant::new(&[1.0], &[1.0, 3.5, 3.5, 1.0], 0.0).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[1.0, 3.5, 3.5, 1.0], 0.0).unwrap());
         let (kp, ki) = (4.975609717575002, 2.4649389042054324);
         let run = |steps| time_sweep(&p, &[kp], &[ki], timing(Some(120.0), steps)).unwrap()[0];
         let (coarse, fine) = (run(200), run(40000));
@@ -1461,7 +1469,7 @@ mod tests {
 
     #[test]
     fn bad_timing_is_refused() {
-        let p = Plant::new(&[1.0], &[1.0, 1.0], 0.5).unwrap();
+        let p = Prepared::new(Plant::new(&[1.0], &[1.0, 1.0], 0.5).unwrap());
         assert!(time_sweep(&p, &[1.0], &[1.0], timing(Some(f64::NAN), 100)).is_err());
         assert!(time_sweep(&p, &[1.0], &[1.0], timing(None, 1)).is_err());
         let bad = Timing {
