@@ -17,7 +17,7 @@ import shapely
 
 import hinfpi
 from hinfpi import Family, Plant
-from hinfpi.errors import ArgumentError, SamplingWarning
+from hinfpi.errors import ArgumentError, ArgumentTypeError, SamplingWarning
 
 CSTR = hinfpi.examples.cstr()
 # Gain ±15 % and dead time 4–6 s: 9 members.
@@ -331,3 +331,60 @@ def test_process_pool_and_dask_give_the_serial_answer(cat4):
     ):
         (dasked,) = hinfpi.design_many([FAM4], executor=client.get_executor(), **kw)
     assert dasked.to_records() == serial
+
+
+# Found by a hostile test ----------------------------------------------------
+
+
+def test_members_with_no_common_controller():
+    unstable, slow = hinfpi.Plant([1], [10, -1], 0.5), hinfpi.Plant([5], [10, 1], 10.0)
+    fam = hinfpi.Family([unstable, slow])
+    reg = hinfpi.region(fam)
+    # It read as a region with NaN bounds, and optimize failed on "kp: nan".
+    assert reg.empty and reg.bounds is None and reg.polygons == ()
+    with pytest.raises(ArgumentError, match="no PI stabilises every member"):
+        hinfpi.optimize(fam)
+
+
+def test_the_default_margin_is_one_every_member_can_have():
+    # Each member alone reaches a decay the three together do not: the least
+    # member margin left the joint region empty.
+    P = hinfpi.Plant
+    fam = hinfpi.Family([P([1], [5, 1, 0], 1.0), P([1], [10, -1], 1.0), P([2], [10, 1], 1.0)])
+    opt = hinfpi.optimize(fam)
+    assert "halved" in opt.certificate["rule"]
+    for member in fam:
+        assert hinfpi.abscissa(member, opt.kp, opt.ki) < 0
+
+
+@pytest.mark.parametrize(
+    "build, exc, word",
+    [
+        (lambda: hinfpi.Family(hinfpi.examples.cstr()), ArgumentTypeError, "plants"),
+        (lambda: hinfpi.Family([CSTR, CSTR], names=[1, "1"]), ArgumentTypeError, "names"),
+        (lambda: hinfpi.Family([CSTR, CSTR], names="ab"), ArgumentTypeError, "names"),
+        (lambda: hinfpi.Family.vary(3, k=(1, 2)), ArgumentTypeError, "plant"),
+        (lambda: hinfpi.Family.vary(CSTR, tau=(-2, -1)), ArgumentError, "tau"),
+        (lambda: hinfpi.Family.vary(CSTR, T1=(0, 1)), ArgumentError, "T1"),
+        (lambda: hinfpi.Family.vary(CSTR, k=(-1, 1), n=3), ArgumentError, "k"),
+    ],
+)
+def test_bad_families_are_named(build, exc, word):
+    with pytest.raises(exc, match=word):
+        build()
+
+
+def test_a_forking_pool_is_refused_and_a_binary_file_named(tmp_path):
+    from hinfpi.batch import design_many, read_plants
+
+    with (
+        ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool,
+        pytest.raises(ArgumentError, match="spawn"),
+    ):
+        design_many([CSTR], executor=pool)
+    junk = tmp_path / "b.csv"
+    junk.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ArgumentError, match="UTF-8"):
+        read_plants(junk)
+    with pytest.raises(ArgumentError, match="folder"):
+        read_plants(tmp_path)

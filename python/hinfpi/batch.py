@@ -51,6 +51,14 @@ def design_many(
             raise ArgumentTypeError(
                 f"plants[{k}]: must be a hinfpi.Plant or Family, got {type(p).__name__}"
             )
+    context = getattr(executor, "_mp_context", None)
+    if context is not None and context.get_start_method() == "fork":
+        # A forked worker inherits the parent's native thread pool in
+        # whatever state it was (a lock held by a thread that is not copied).
+        raise ArgumentError(
+            "executor: a process pool must start its workers by 'spawn' (or 'forkserver'), "
+            "not 'fork': ProcessPoolExecutor(mp_context=multiprocessing.get_context('spawn'))"
+        )
     if executor is not None and not isinstance(executor, Executor):
         raise ArgumentTypeError(
             f"executor: must be a concurrent.futures.Executor, got {type(executor).__name__}"
@@ -85,8 +93,13 @@ def read_plants(path: str | Path) -> list[tuple[str, Plant]]:
     """
     path = Path(path)
     if not path.is_file():
+        if path.is_dir():
+            raise ArgumentError(f"file: {str(path)!r} is a folder, not a file")
         raise ArgumentError(f"file: no such file {str(path)!r}")
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ArgumentError(f"file: {str(path)!r} is not UTF-8 text ({exc.reason})") from None
     if path.suffix.lower() == ".json":
         try:
             rows = json.loads(text)

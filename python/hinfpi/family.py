@@ -98,6 +98,10 @@ class Family:
         params: Sequence[dict[str, float]] | None,
         build: Callable[..., Plant] | None,
     ) -> None:
+        if isinstance(plants, Plant) or not isinstance(plants, Iterable):
+            raise ArgumentTypeError(
+                f"plants: must be a sequence of hinfpi.Plant, got {type(plants).__name__}"
+            )
         plants = tuple(plants)
         if not plants:
             raise ArgumentError("plants: a family needs at least one member")
@@ -108,6 +112,10 @@ class Family:
                 raise ArgumentTypeError(
                     f"plants[{k}]: must be a hinfpi.Plant, got {type(p).__name__}"
                 )
+        if isinstance(names, str) or (
+            names is not None and not all(isinstance(s, str) and s for s in names)
+        ):
+            raise ArgumentTypeError("names: must be non-empty strings, one per member")
         names = tuple(f"P{k + 1}" for k in range(len(plants))) if names is None else tuple(names)
         if len(names) != len(plants):
             raise ArgumentError(f"names: need {len(plants)} names, got {len(names)}")
@@ -192,9 +200,15 @@ class Family:
             largest first. The builder is :func:`varied`, so the family keeps
             it through pickling.
         """
-        for name in ranges:
+        if not isinstance(plant, Plant):
+            raise ArgumentTypeError(f"plant: must be a hinfpi.Plant, got {type(plant).__name__}")
+        for name, r in ranges.items():
             if name not in ("k", "delay", "tau") and not re.fullmatch(r"T[1-9]", name):
                 raise ArgumentError(f"ranges: cannot vary {name!r}; choose from {VARY}")
+            lo, hi = interval(r, name)
+            # Factors and time constants are positive; a delay may be 0.
+            if name != "delay" and not lo > 0:
+                raise ArgumentError(f"{name}: must be > 0 over the range, got ({lo:g}, {hi:g})")
         if any(re.fullmatch(r"T[1-9]", name) for name in ranges):
             lags = _lags(plant)
             for name in ranges:

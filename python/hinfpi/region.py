@@ -459,10 +459,13 @@ def region(
             x0, y0, x1, y1 = cells.bounds
             window = _pad(np.array([x0, y0]), np.array([x1, y1]), 0.1)
             curves, cells = _decompose(plant, sigma, zeta, window)
-    polygons = tuple(
-        np.asarray(p.exterior.coords) for p in shapely.get_parts(cells) if not p.is_empty
-    )
-    return Region(plant, sigma, zeta, window, curves, polygons, cells)
+    return Region(plant, sigma, zeta, window, curves, _polygons(cells), cells)
+
+
+def _polygons(cells: Any) -> tuple[NDArray[np.float64], ...]:
+    """One vertex array per cell; an empty geometry has none (it still has
+    one empty part, which reads as a region with NaN bounds)."""
+    return tuple(np.asarray(p.exterior.coords) for p in shapely.get_parts(cells) if not p.is_empty)
 
 
 def _family_region(
@@ -496,9 +499,9 @@ def _family_region(
         for name, r in zip(family.names, regs, strict=True)
         for c in r.curves
     )
-    polygons = tuple(np.asarray(p.exterior.coords) for p in shapely.get_parts(cells))
     sigma, zeta = regs[0].sigma, regs[0].zeta
-    return Region(family, sigma, zeta, (kp[0], kp[1], ki[0], ki[1]), curves, polygons, cells)
+    window = (kp[0], kp[1], ki[0], ki[1])
+    return Region(family, sigma, zeta, window, curves, _polygons(cells), cells)
 
 
 def _areal(geometry: Any) -> Any:

@@ -37,6 +37,9 @@ MAX_SIGMA_DELAY = 500.0
 #: scale (its largest pole or zero modulus, or 1/delay; 1 if it has none):
 #: the shifted polynomial's coefficients grow like sigma**degree.
 MAX_SIGMA_SCALE = 1e6
+#: The default margin of a family is halved at most this many times until
+#: one PI reaches it for every member (2^-30: a margin of nothing).
+MAX_HALVINGS = 30
 #: "Stability only" in a design: every root left of ``-STABILITY_MARGIN`` times
 #: the fastest decay any PI reaches (see :func:`specification`).
 STABILITY_MARGIN = 0.1
@@ -139,4 +142,18 @@ def joint_specification(
     sig, target, rule = min(specs, key=lambda s: s[0])
     if len(plants) > 1 and len({s[0] for s in specs}) > 1:
         rule += ", of the slowest plant"
+    if design and len(plants) > 1 and settling_time is None and not sigma:
+        # The default margin: one PI for every member may reach less than
+        # the slowest member does alone.
+        from .family import Family
+        from .region import region
+
+        family = Family(list(plants))
+        if region(family, 0.0).empty:
+            raise ArgumentError("plants: no PI stabilises every member of the family")
+        halved = 0
+        while region(family, sig).empty and halved < MAX_HALVINGS:
+            sig, halved = 0.5 * sig, halved + 1
+        if halved:
+            rule += f", halved {halved} times until one PI reaches it for every member"
     return sig, target, rule
