@@ -80,6 +80,7 @@ class Explorer:
         self.info: dict[str, float] = {}
         self.saved: dict[str, Path] = {}
         self.zoomed = False
+        self._mark: Any = None
         reach = max_decay(plant).sigma
         if not reach > 0:
             raise ArgumentError("plant: no PI stabilises it, there is nothing to explore")
@@ -249,8 +250,8 @@ class Explorer:
             mark_best(ax, sw.best.kp, sw.best.ki)
         for p, i in self.added:
             ax.plot(p, i, "o", color="orange", mec="black")
-        if self.selected is not None:
-            ax.plot(*self.selected, "+", ms=16, mew=2, color="red")
+        self._mark = None
+        self._mark_selected()
         label_plane(ax, self.frame)
         ax.set_title(
             f"J over Re s < -{sigma:.4g} (Ts ≈ {ts:.3g}); magenta: measured Ts ≤ {ts:.3g}"
@@ -296,7 +297,17 @@ class Explorer:
         self.ax_bode.set_title(
             f"GM {m.gain_margin:.3g}, delay margin {m.delay_margin:.3g}", fontsize=9
         )
-        self._draw_plane()
+        # Only the marker moves on the plane: redrawing the map costs more
+        # than everything else a click does.
+        self._mark_selected()
+        self.fig.canvas.draw_idle()
+
+    def _mark_selected(self) -> None:
+        if self._mark is not None:
+            self._mark.remove()
+            self._mark = None
+        if self.selected is not None:
+            (self._mark,) = self.ax_plane.plot(*self.selected, "+", ms=16, mew=2, color="red")
 
     def _table(self, kp: float, ki: float) -> None:
         """The clicked controller's settings and figures, as a small table."""
