@@ -397,7 +397,8 @@ def test_cli_design_from_step_data_opens_with_the_fit(csv_file, tmp_path, capsys
 )
 def test_cli_bad_columns_exit_2_with_one_line(csv_file, tmp_path, extra, words, capsys):
     path, _ = csv_file
-    argv = ["identify", str(path), *COLUMNS, *extra, "--out", str(tmp_path)]
+    out = tmp_path / "fit-out"
+    argv = ["identify", str(path), *COLUMNS, *extra, "--out", str(out)]
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 2
@@ -405,6 +406,7 @@ def test_cli_bad_columns_exit_2_with_one_line(csv_file, tmp_path, extra, words, 
     assert len(err) == 1, err
     for word in words:
         assert word in err[0], err
+    assert not out.exists()  # a failed fit leaves no empty folder behind
 
 
 def test_cli_unreadable_file_exits_2(tmp_path, capsys):
@@ -461,3 +463,12 @@ def test_an_unknown_input_at_the_move_is_refused():
     u[k] = u[k + 1]
     u[k + 5] = np.nan  # away from a move: skipped and counted
     assert hinfpi.identify(t, u, y, model).skipped == 1
+
+
+def test_cli_semicolon_csv_is_named(tmp_path, capsys):
+    path = tmp_path / "semi.csv"
+    path.write_text("t;u;y\n0;1;2\n1;2;3\n")
+    with pytest.raises(SystemExit) as e:
+        main(["identify", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and len(err) == 1 and "';' between fields" in err[0]

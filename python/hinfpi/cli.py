@@ -275,8 +275,10 @@ def _read_columns(path: str, columns: dict[str, str]) -> dict[str, list[float]]:
     data: dict[str, list[float]] = {}
     for option, name in columns.items():
         if name not in header:
+            sep = next((c for c in ";\t" if len(header) == 1 and c in header[0]), None)
+            hint = f"; the file seems to use {sep!r} between fields, not ','" if sep else ""
             raise ArgumentError(
-                f"{option}: no column {name!r} in {path} (columns: {', '.join(header)})"
+                f"{option}: no column {name!r} in {path} (columns: {', '.join(header)}){hint}"
             )
         k = header.index(name)
         values = []
@@ -311,9 +313,9 @@ def _print_fit(fit: Fit, source: str) -> None:
 def _identify(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from .report import write_fit
 
-    out = _out(parser, args.out)
+    _out(parser, args.out, keep=False)  # a bad --out fails before the fit
     fit = _fit(args.file, args, u0=args.u0, y0=args.y0)
-    files = write_fit(fit, out)
+    files = write_fit(fit, _out(parser, args.out))  # made once there is a fit to write
     _print_fit(fit, args.file)
     print(f"plant   {fit.plant}")
     print(f"report  {', '.join(str(p) for p in files.values())}")
