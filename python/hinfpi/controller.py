@@ -20,9 +20,10 @@ from typing import Any, Literal
 import numpy as np
 
 from ._arrays import real_number
+from ._json import dumps
 from .errors import ArgumentError, ArgumentTypeError
 
-__all__ = ["PI", "gains", "TIME_UNITS"]
+__all__ = ["PI", "gains", "time_unit_scale", "TIME_UNITS"]
 
 #: Seconds per time unit.
 TIME_UNITS = {"s": 1.0, "min": 60.0}
@@ -30,7 +31,8 @@ TIME_UNITS = {"s": 1.0, "min": 60.0}
 TimeUnit = Literal["s", "min"]
 
 
-def _unit(time_unit: Any) -> float:
+def time_unit_scale(time_unit: Any) -> float:
+    """Seconds per ``time_unit``; a unit not in :data:`TIME_UNITS` is named."""
     if not isinstance(time_unit, str) or time_unit not in TIME_UNITS:
         raise ArgumentError(f"time_unit: must be one of {sorted(TIME_UNITS)}, got {time_unit!r}")
     return TIME_UNITS[time_unit]
@@ -62,7 +64,7 @@ class PI:
     @classmethod
     def ideal(cls, Kc: float, Ti: float, *, time_unit: TimeUnit = "s") -> PI:
         """From the ideal (ISA) form ``Kc (1 + 1/(Ti s))``; ``Ti = inf`` is a P controller."""
-        Kc, scale = real_number(Kc, "Kc"), _unit(time_unit)
+        Kc, scale = real_number(Kc, "Kc"), time_unit_scale(time_unit)
         if isinstance(Ti, (bool, np.bool_)) or not isinstance(Ti, (int, float, np.number)):
             raise ArgumentTypeError(f"Ti: must be a real number, got {type(Ti).__name__}")
         Ti = float(Ti)  # inf is allowed: a P controller
@@ -84,7 +86,7 @@ class PI:
         Kc = 100.0 / PB
         if not math.isfinite(Kc * rate):
             raise ArgumentError(f"PB: {PB:g} % is too small, Kc = 100/PB overflows")
-        return cls(Kc, Kc * rate / _unit(time_unit))
+        return cls(Kc, Kc * rate / time_unit_scale(time_unit))
 
     @property
     def Kc(self) -> float:
@@ -98,7 +100,7 @@ class PI:
 
     def ti(self, time_unit: TimeUnit = "s") -> float:
         """Integral time in ``time_unit``: inf for ki = 0, 0 for kp = 0."""
-        scale = _unit(time_unit)
+        scale = time_unit_scale(time_unit)
         if self.ki == 0:
             return math.inf
         return self.kp / self.ki / scale
@@ -130,8 +132,6 @@ class PI:
         }
 
     def to_json(self, time_unit: TimeUnit = "s") -> str:
-        from ._json import dumps
-
         return dumps(self.to_dict(time_unit))
 
 

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from ._arrays import integer
 from .catalogue import catalogue
 from .checks import check_plant
-from .controller import PI, TimeUnit
+from .controller import PI, TimeUnit, time_unit_scale
 from .criterion import sensitivity_peak
 from .errors import ArgumentError
 from .margins import loop_response, margins
@@ -72,7 +72,7 @@ class Explorer:
         from matplotlib.widgets import Slider
 
         grid = integer(grid, "grid", minimum=3, maximum=MAX_GRID)
-        PI(1.0, 1.0).ti(time_unit)  # a bad unit fails here, not at the first click
+        time_unit_scale(time_unit)  # a bad unit fails here, not at the first click
         self.plant, self.zeta, self.w1, self.grid, self.out = plant, zeta, w1, grid, Path(out)
         self.time_unit = time_unit
         self.added: list[tuple[float, float]] = []

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from .catalogue import Catalogue
-from .controller import PI, TimeUnit
+from .controller import TimeUnit, time_unit_scale
 from .family import Family
 from .identify import Fit
 from .plots import (
@@ -309,7 +309,7 @@ def write_report(
     plant was identified by, also :func:`write_fit`'s files, and the page
     opens with the fit. Ti and reset rates are written in ``time_unit``
     ("s" or "min"). Returns the paths."""
-    PI(1.0, 1.0).ti(time_unit)  # refuse a bad unit before any work
+    time_unit_scale(time_unit)  # refuse a bad unit before any work
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
