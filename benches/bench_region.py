@@ -2,7 +2,10 @@
 write: batched companion-matrix eigenvalues, chunked. Both run here, now, on the same
 grid; numpy is timed on a random subset of it (it is slow) and compared by throughput.
 
-    python benches/bench_region.py [--n 1000] [--numpy-points 100000]
+    python benches/bench_region.py [--n 1000] [--numpy-points 100000] [--delay-n 1000]
+
+Large arrays of an exact-delay loop are judged by the cells of the D-decomposition (root
+counts only near boundary crossings); the abscissa still costs a root search per point.
 """
 
 from __future__ import annotations
@@ -72,7 +75,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--numpy-points", type=int, default=100_000)
-    ap.add_argument("--delay-n", type=int, default=200, help="grid side for exact-delay plants")
+    ap.add_argument("--delay-n", type=int, default=1000, help="grid side for exact-delay plants")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     cstr = hinfpi.examples.cstr()

@@ -59,15 +59,18 @@ fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
 }
 
 /// Controllers whose |1 + L|² the tile kernel evaluates: the coefficients
-/// of frequency k are read once (`at`), then applied to every controller.
+/// of frequency k are read once (`at`), then applied to every controller of
+/// a group held in registers (`param`).
 pub trait Controllers {
     type Frequency: Copy;
+    type Param: Copy + Default;
     fn len(&self) -> usize;
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
     fn at(&self, fd: &FrequencyData, k: usize) -> Self::Frequency;
-    fn value<const FMA: bool>(&self, f: Self::Frequency, i: usize) -> f64;
+    fn param(&self, i: usize) -> Self::Param;
+    fn value<const FMA: bool>(f: Self::Frequency, p: Self::Param) -> f64;
 }
 
 /// Arbitrary (kp, ki) pairs: the affine form.
@@ -78,6 +81,7 @@ pub struct Pairs<'a> {
 
 impl Controllers for Pairs<'_> {
     type Frequency = [f64; 4];
+    type Param = (f64, f64);
     fn len(&self) -> usize {
         self.kp.len().min(self.ki.len())
     }
@@ -86,8 +90,11 @@ impl Controllers for Pairs<'_> {
         [fd.re_p[k], fd.im_p[k], fd.re_i[k], fd.im_i[k]]
     }
     #[inline(always)]
-    fn value<const FMA: bool>(&self, [rp, ip, ri, ii]: [f64; 4], i: usize) -> f64 {
-        let (kp, ki) = (self.kp[i], self.ki[i]);
+    fn param(&self, i: usize) -> (f64, f64) {
+        (self.kp[i], self.ki[i])
+    }
+    #[inline(always)]
+    fn value<const FMA: bool>([rp, ip, ri, ii]: [f64; 4], (kp, ki): (f64, f64)) -> f64 {
         let re = madd::<FMA>(ki, ri, madd::<FMA>(kp, rp, 1.0));
         let im = madd::<FMA>(ki, ii, kp * ip);
         madd::<FMA>(re, re, im * im)
@@ -98,26 +105,22 @@ impl Controllers for Pairs<'_> {
 /// u = 1 + ki·G/(jω), |1 + L|² = (a·kp + b)·kp + c, a = |G|²,
 /// b = 2 Re(u·conj G), c = |u|².
 pub struct RowCoeffs {
-    a: Vec<f64>,
-    b: Vec<f64>,
-    c: Vec<f64>,
+    abc: Vec<[f64; 3]>,
 }
 
 impl RowCoeffs {
     pub fn new(fd: &FrequencyData, ki: f64) -> Self {
-        let n = fd.len();
-        let mut r = RowCoeffs {
-            a: Vec::with_capacity(n),
-            b: Vec::with_capacity(n),
-            c: Vec::with_capacity(n),
-        };
-        for k in 0..n {
-            let (ur, ui) = (1.0 + ki * fd.re_i[k], ki * fd.im_i[k]);
-            r.a.push(fd.re_p[k] * fd.re_p[k] + fd.im_p[k] * fd.im_p[k]);
-            r.b.push(2.0 * (ur * fd.re_p[k] + ui * fd.im_p[k]));
-            r.c.push(ur * ur + ui * ui);
-        }
-        r
+        let abc = (0..fd.len())
+            .map(|k| {
+                let (ur, ui) = (1.0 + ki * fd.re_i[k], ki * fd.im_i[k]);
+                [
+                    fd.re_p[k] * fd.re_p[k] + fd.im_p[k] * fd.im_p[k],
+                    2.0 * (ur * fd.re_p[k] + ui * fd.im_p[k]),
+                    ur * ur + ui * ui,
+                ]
+            })
+            .collect();
+        RowCoeffs { abc }
     }
 }
 
@@ -129,19 +132,27 @@ pub struct Row<'a> {
 
 impl Controllers for Row<'_> {
     type Frequency = [f64; 3];
+    type Param = f64;
     fn len(&self) -> usize {
         self.kp.len()
     }
     #[inline(always)]
     fn at(&self, _: &FrequencyData, k: usize) -> [f64; 3] {
-        [self.coeffs.a[k], self.coeffs.b[k], self.coeffs.c[k]]
+        self.coeffs.abc[k]
     }
     #[inline(always)]
-    fn value<const FMA: bool>(&self, [a, b, c]: [f64; 3], i: usize) -> f64 {
-        let x = self.kp[i];
+    fn param(&self, i: usize) -> f64 {
+        self.kp[i]
+    }
+    #[inline(always)]
+    fn value<const FMA: bool>([a, b, c]: [f64; 3], x: f64) -> f64 {
         madd::<FMA>(madd::<FMA>(a, x, b), x, c)
     }
 }
+
+/// Controllers of a group, kept in registers while the frequencies stream
+/// past: 4 AVX-512 or 8 AVX2 registers of running minima.
+const GROUP: usize = 32;
 
 #[inline(always)]
 fn tile_body<const FMA: bool, L: Controllers>(
@@ -151,38 +162,40 @@ fn tile_body<const FMA: bool, L: Controllers>(
     at: &mut [u64],
 ) {
     let n = l.len().min(m.len()).min(at.len()).min(TILE);
-    let (m, at) = (&mut m[..n], &mut at[..n]);
-    let mut bm = [0.0; TILE];
-    let bm = &mut bm[..n];
-    m.fill(f64::INFINITY);
-    at.fill(0);
-    for start in (0..fd.len()).step_by(BLOCK) {
-        bm.fill(f64::INFINITY);
-        for k in start..(start + BLOCK).min(fd.len()) {
-            let f = l.at(fd, k);
-            for (i, b) in bm.iter_mut().enumerate() {
-                let v = l.value::<FMA>(f, i);
-                *b = if v < *b { v } else { *b };
+    let nf = fd.len();
+    for g in (0..n).step_by(GROUP) {
+        let size = GROUP.min(n - g);
+        // A short group repeats its last controller (and drops the copies).
+        let p: [L::Param; GROUP] = std::array::from_fn(|i| l.param(g + i.min(size - 1)));
+        let (mut gm, mut gat) = ([f64::INFINITY; GROUP], [0usize; GROUP]);
+        for start in (0..nf).step_by(BLOCK) {
+            let mut bm = [f64::INFINITY; GROUP];
+            for k in start..(start + BLOCK).min(nf) {
+                let f = l.at(fd, k);
+                for i in 0..GROUP {
+                    let v = L::value::<FMA>(f, p[i]);
+                    bm[i] = if v < bm[i] { v } else { bm[i] };
+                }
+            }
+            for i in 0..GROUP {
+                if bm[i] < gm[i] {
+                    (gm[i], gat[i]) = (bm[i], start);
+                }
             }
         }
-        for i in 0..n {
-            if bm[i] < m[i] {
-                m[i] = bm[i];
-                at[i] = start as u64;
+        for i in 0..size {
+            // The frequency within the winning block.
+            let start = gat[i];
+            let (mut best, mut v) = (start, f64::INFINITY);
+            for k in start..(start + BLOCK).min(nf) {
+                let x = L::value::<FMA>(l.at(fd, k), p[i]);
+                if x < v {
+                    (best, v) = (k, x);
+                }
             }
+            m[g + i] = gm[i];
+            at[g + i] = best as u64;
         }
-    }
-    // The frequency within the winning block.
-    for (i, at) in at.iter_mut().enumerate() {
-        let start = *at as usize;
-        let (mut best, mut v) = (start, f64::INFINITY);
-        for k in start..(start + BLOCK).min(fd.len()) {
-            let x = l.value::<FMA>(l.at(fd, k), i);
-            if x < v {
-                (best, v) = (k, x);
-            }
-        }
-        *at = best as u64;
     }
 }
 
@@ -280,9 +293,9 @@ fn newton_min(
         if x.is_nan() || x <= a || x >= b {
             return None;
         }
-        if step.abs() <= 1e-13 * x {
-            // f is from one step back: off by O(step²), below rounding.
-            return Some((x, f));
+        if step.abs() <= 1e-9 * x {
+            // The quadratic model's minimum, f - g²/2h: off by O(step³).
+            return Some((x, (f - 0.5 * g * step).max(0.0)));
         }
     }
     None
@@ -357,6 +370,28 @@ pub fn brent_min(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, rtol: f64) -> (
     (x, fx)
 }
 
+/// Where Newton starts: the vertex of the parabola through the grid values
+/// at k - 1, k, k + 1 (off the true minimum by O(h²) of the grid's spacing
+/// h, where ω_k is off by O(h)); ω_k at the grid's ends or when the three
+/// values are not convex.
+fn parabola_start(fd: &FrequencyData, pi: (f64, f64), k: usize) -> f64 {
+    let pairs = Pairs { kp: &[], ki: &[] };
+    if k == 0 || k + 1 >= fd.len() {
+        return fd.w[k];
+    }
+    let f = |k: usize| Pairs::value::<false>(pairs.at(fd, k), pi);
+    let (x0, x1, x2) = (fd.w[k - 1], fd.w[k], fd.w[k + 1]);
+    let (f0, f1, f2) = (f(k - 1), f(k), f(k + 1));
+    let (d0, d2) = (x1 - x0, x1 - x2);
+    let den = d0 * (f1 - f2) - d2 * (f1 - f0);
+    let x = x1 - 0.5 * (d0 * d0 * (f1 - f2) - d2 * d2 * (f1 - f0)) / den;
+    if f0 >= f1 && f2 >= f1 && x > x0 && x < x2 {
+        x
+    } else {
+        x1
+    }
+}
+
 /// The peak of |S| for one controller, from its grid minimum `grid_value`
 /// at index `k`: Newton on the exact |1 + L|² between the neighbouring grid
 /// points (Brent and the bracket's ends when Newton does not settle below
@@ -376,7 +411,8 @@ pub fn refine_peak(
     let (lo, hi) = (fd.w[k.saturating_sub(1)], fd.w[(k + 1).min(n - 1)]);
     let f = |w: f64| return_difference2(plant, kp, ki, w);
     let fd2 = |w: f64| return_difference2_derivs(plant, kp, ki, w);
-    let newton = newton_min(fd2, fd.w[k], lo, hi).filter(|&(_, v)| v <= grid_value * (1.0 + 1e-9));
+    let newton = newton_min(fd2, parabola_start(fd, (kp, ki), k), lo, hi)
+        .filter(|&(_, v)| v <= grid_value * (1.0 + 1e-9));
     let (mut w, mut v) = newton.unwrap_or_else(|| {
         let inside = if hi > lo {
             brent_min(f, lo, hi, 1e-12)

@@ -8,6 +8,7 @@ pub mod error;
 pub mod plant;
 pub mod poly;
 pub mod prepared;
+pub mod raster;
 pub mod region;
 pub mod roots;
 pub mod sim;
@@ -40,6 +41,16 @@ pub(crate) fn min_len(items: usize) -> usize {
     }
 }
 
+pub(crate) fn check_finite(kp: &[f64], ki: &[f64]) -> Result<()> {
+    match kp.iter().chain(ki).find(|v| !v.is_finite()) {
+        Some(bad) => Err(Error::argument(
+            "kp, ki",
+            format!("must be finite, got {bad}"),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Applies `f(kp, ki, workspace)` to every pair, in parallel above the
 /// threshold; each chunk keeps one workspace (and warm starts) to itself.
 pub(crate) fn map_pairs<T, F>(kp: &[f64], ki: &[f64], f: F) -> Result<Vec<T>>
@@ -57,12 +68,7 @@ where
             ),
         ));
     }
-    if let Some(bad) = kp.iter().chain(ki).find(|v| !v.is_finite()) {
-        return Err(Error::argument(
-            "kp, ki",
-            format!("must be finite, got {bad}"),
-        ));
-    }
+    check_finite(kp, ki)?;
     let mut out = vec![T::default(); kp.len()];
     let run = |(o, (p, i)): (&mut [T], (&[f64], &[f64]))| {
         let mut ws = Workspace::default();
@@ -77,9 +83,21 @@ where
     Ok(out)
 }
 
-/// Membership of each (kp, ki) in the D-region.
+/// Membership of each (kp, ki) in the D-region. Many pairs of a loop whose
+/// count is costly (a delay, a sector) are settled by the cells of the
+/// D-decomposition, row by row (`raster`).
 pub fn contains(plant: &Prepared, region: DRegion, kp: &[f64], ki: &[f64]) -> Result<Vec<bool>> {
     let m = Membership::new(plant, region)?;
+    if kp.len() == ki.len() && kp.len() >= PARALLEL_THRESHOLD && m.costly() {
+        check_finite(kp, ki)?;
+        if let Some(b) = raster::window_of(kp, ki)
+            .map(|w| raster::Boundaries::new(plant, region, w))
+            .transpose()?
+            .flatten()
+        {
+            return Ok(raster::pairs(&b, kp, ki, |p, i, ws| m.contains(p, i, ws)));
+        }
+    }
     map_pairs(kp, ki, |p, i, ws| m.contains(p, i, ws))
 }
 

@@ -208,7 +208,8 @@ impl CorePlant {
     }
 
     /// The grid kp × ki: (J, peak frequency, abscissa, admissible in the
-    /// D-region), each flat and row-major over (ki, kp).
+    /// D-region), each flat and row-major over (ki, kp); the abscissa is
+    /// empty unless asked for.
     fn sweep<'py>(
         &self,
         py: Python<'py>,
@@ -216,11 +217,14 @@ impl CorePlant {
         region: Region,
         kp: Array<'py>,
         ki: Array<'py>,
+        abscissa: bool,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let (kp, ki) = gains(&kp, &ki)?;
         let (w, w1) = (slice(&band.0, "w")?, band.1);
         let region = DRegion::new(region.0, region.1)?;
-        let s = run(py, || crate::sweep::sweep(&self.0, kp, ki, w, w1, region))?;
+        let s = run(py, || {
+            crate::sweep::sweep(&self.0, (kp, ki), (w, w1), region, abscissa)
+        })?;
         PyTuple::new(
             py,
             [

@@ -76,6 +76,12 @@ impl<'a> Membership<'a> {
         self.finder
     }
 
+    /// A verdict costs a root count (a delay) or the roots (a sector),
+    /// rather than a Routh test.
+    pub fn costly(&self) -> bool {
+        self.finder.charpoly().delay > 0.0 || self.region.zeta.is_some()
+    }
+
     /// True when every closed-loop root lies in the D-region.
     pub fn contains(&self, kp: f64, ki: f64, ws: &mut Workspace) -> bool {
         if self.finder.charpoly().delay > 0.0 {
@@ -160,11 +166,15 @@ impl Window {
     }
     /// Inside the window grown by `margin` spans on every side.
     fn near(&self, p: (f64, f64), margin: f64) -> bool {
+        self.meets(p, p, margin)
+    }
+    /// The bounding box of p and q meets the window grown by `margin` spans.
+    fn meets(&self, p: (f64, f64), q: (f64, f64), margin: f64) -> bool {
         let (w, h) = self.spans();
-        p.0 >= self.kp.0 - margin * w
-            && p.0 <= self.kp.1 + margin * w
-            && p.1 >= self.ki.0 - margin * h
-            && p.1 <= self.ki.1 + margin * h
+        p.0.max(q.0) >= self.kp.0 - margin * w
+            && p.0.min(q.0) <= self.kp.1 + margin * w
+            && p.1.max(q.1) >= self.ki.0 - margin * h
+            && p.1.min(q.1) <= self.ki.1 + margin * h
     }
 }
 
@@ -241,7 +251,10 @@ pub fn sample_crb(
     ts.sort_by(f64::total_cmp);
     ts.dedup();
     let far = |p: &[f64; 3], q: &[f64; 3]| {
-        let near = window.near((p[1], p[2]), 2.0) || window.near((q[1], q[2]), 2.0);
+        // A chord between two far points may still cross the window.
+        let near = window.near((p[1], p[2]), 2.0)
+            || window.near((q[1], q[2]), 2.0)
+            || window.meets((p[1], p[2]), (q[1], q[2]), 2.0);
         let d = ((p[1] - q[1]) / w).hypot((p[2] - q[2]) / h);
         near && (d > tol || d.is_nan())
     };

@@ -5,6 +5,7 @@ use crate::criterion::{
 };
 use crate::error::{Error, Result};
 use crate::prepared::Prepared;
+use crate::raster::{self, fill_row, Boundaries, Interval};
 use crate::region::{DRegion, Membership};
 use crate::roots::{RootFinder, Workspace};
 use rayon::prelude::*;
@@ -145,66 +146,90 @@ impl<'a> Stability<'a> {
     }
 }
 
-/// Each controller's certified abscissa, D-region membership and stability
-/// (the verdicts `contains` gives).
-fn roots_into(
-    admit: &Membership,
-    stab: &Stability,
-    (kp, ki): (&[f64], f64),
-    ws: &mut Workspace,
-    abscissa: &mut [f64],
-    admissible: &mut [bool],
-    stable: &mut [bool],
-) {
-    for i in 0..kp.len() {
-        let a = admit.finder().abscissa(kp[i], ki, ws, true);
-        abscissa[i] = a;
-        admissible[i] = admit.contains_given(kp[i], ki, a, ws);
-        // sigma >= 0: admissible loops are stable.
-        stable[i] = admissible[i] || stab.holds(kp[i], ki, a, ws);
+/// The crossings of each grid row by the boundaries of `m`'s D-region
+/// (`raster`), when counting at every point is costly and the grid large;
+/// None: count every point.
+fn grid_rows(plant: &Prepared, m: &Membership, kp: &[f64], ki: &[f64]) -> Result<GridRows> {
+    let sorted = |v: &[f64]| v.windows(2).all(|p| p[0] < p[1]);
+    if !m.costly() || kp.len() * ki.len() < crate::PARALLEL_THRESHOLD || !sorted(kp) || !sorted(ki)
+    {
+        return Ok(None);
     }
+    let Some(window) = raster::window_of(kp, ki) else {
+        return Ok(None);
+    };
+    Ok(Boundaries::new(plant, m.region(), window)?.map(|b| b.rows(ki)))
 }
 
-/// Sweeps the grid kp_axis × ki_axis (rows: ki). Memory is O(grid + frequencies).
+type GridRows = Option<Vec<Option<Vec<Interval>>>>;
+
+/// Row `r`'s crossings (None: count every point).
+fn row_of(rows: &GridRows, r: usize) -> Option<&[Interval]> {
+    rows.as_ref().and_then(|rows| rows[r].as_deref())
+}
+
+/// Sweeps the grid kp_axis × ki_axis (rows: ki); the abscissa map only when
+/// asked (it costs a root search at every point, the masks do not).
+/// Memory is O(grid + frequencies).
 pub fn sweep(
     plant: &Prepared,
-    kp_axis: &[f64],
-    ki_axis: &[f64],
-    w: &[f64],
-    w1: f64,
+    (kp_axis, ki_axis): (&[f64], &[f64]),
+    (w, w1): (&[f64], f64),
     region: DRegion,
+    with_abscissa: bool,
 ) -> Result<Sweep> {
     let peaks = Peaks::new(plant, w, w1)?;
-    if let Some(bad) = kp_axis.iter().chain(ki_axis).find(|v| !v.is_finite()) {
-        return Err(Error::argument(
-            "kp, ki",
-            format!("must be finite, got {bad}"),
-        ));
-    }
+    crate::check_finite(kp_axis, ki_axis)?;
     let admit = Membership::new(plant, region)?;
     let stab = Stability::new(plant)?;
     let (nx, ny) = (kp_axis.len(), ki_axis.len());
     let mut out = Sweep {
         j: vec![0.0; nx * ny],
         w_peak: vec![0.0; nx * ny],
-        abscissa: vec![0.0; nx * ny],
+        abscissa: vec![f64::NAN; if with_abscissa { nx * ny } else { 0 }],
         admissible: vec![false; nx * ny],
     };
     if nx == 0 || ny == 0 {
         return Ok(out);
     }
+    // Stability is its own mask unless the D-region is the half-plane.
+    let separate = region != DRegion::new(0.0, None)?;
+    let admit_rows = grid_rows(plant, &admit, kp_axis, ki_axis)?;
+    let stab_rows = if separate {
+        grid_rows(plant, &stab.pi, kp_axis, ki_axis)?
+    } else {
+        None
+    };
     out.j
         .par_chunks_mut(nx)
         .zip(out.w_peak.par_chunks_mut(nx))
-        .zip(out.abscissa.par_chunks_mut(nx))
         .zip(out.admissible.par_chunks_mut(nx))
         .enumerate()
         .with_min_len(crate::min_len(nx * ny))
-        .for_each(|(r, (((j, wp), a), ad))| {
+        .for_each(|(r, ((j, wp), ad))| {
             let mut ws = Workspace::default();
             let ki = ki_axis[r];
-            let mut stable = vec![false; nx];
-            roots_into(&admit, &stab, (kp_axis, ki), &mut ws, a, ad, &mut stable);
+            fill_row(
+                kp_axis,
+                row_of(&admit_rows, r),
+                |x| admit.contains(x, ki, &mut ws),
+                ad,
+            );
+            let mut stable = ad.to_vec();
+            // ki = 0 is a P controller, judged on its own loop.
+            if separate || ki == 0.0 {
+                let cross = if ki == 0.0 {
+                    None
+                } else {
+                    row_of(&stab_rows, r)
+                };
+                let mut holds = vec![false; nx];
+                let count = |x: f64| stab.holds(x, ki, f64::NAN, &mut ws);
+                fill_row(kp_axis, cross, count, &mut holds);
+                for (s, h) in stable.iter_mut().zip(holds) {
+                    *s |= h;
+                }
+            }
             let coeffs = RowCoeffs::new(&peaks.fd, ki);
             let tile = |s: usize, e: usize| Row {
                 kp: &kp_axis[s..e],
@@ -212,6 +237,19 @@ pub fn sweep(
             };
             peaks.compute(kp_axis, |_| ki, tile, &stable, j, wp);
         });
+    if with_abscissa {
+        let f = admit.finder();
+        out.abscissa
+            .par_chunks_mut(nx)
+            .enumerate()
+            .with_min_len(crate::min_len(nx * ny))
+            .for_each(|(r, a)| {
+                let mut ws = Workspace::default();
+                for (a, &x) in a.iter_mut().zip(kp_axis) {
+                    *a = f.abscissa(x, ki_axis[r], &mut ws, true);
+                }
+            });
+    }
     Ok(out)
 }
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -64,7 +65,9 @@ class Sweep:
     w_peak : ndarray
         Frequency of the peak (NaN where unstable, inf for the limit at ∞).
     abscissa : ndarray
-        Largest real part of the closed-loop roots.
+        Largest real part of the closed-loop roots (the largest over the
+        members of a family). Computed on first use: it costs a root search at
+        every point, which J and the masks do not need.
     admissible : ndarray of bool
         Every root in the D-region (``Re s < -sigma``, and the ζ sector).
     best : SweepBest or None
@@ -80,9 +83,16 @@ class Sweep:
     w: NDArray[np.float64] | tuple[NDArray[np.float64], ...]
     J: NDArray[np.float64]
     w_peak: NDArray[np.float64]
-    abscissa: NDArray[np.float64]
     admissible: NDArray[np.bool_]
     best: SweepBest | None
+
+    @functools.cached_property
+    def abscissa(self) -> NDArray[np.float64]:
+        from .roots import abscissa
+
+        a = abscissa(self.plant, self.kp[None, :], self.ki[:, None])
+        a.setflags(write=False)
+        return a
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -170,12 +180,12 @@ def grid_maps(
     zeta: float | None,
     w1: float,
     w: Any = None,
-) -> tuple[NDArray, NDArray, NDArray, NDArray[np.bool_], NDArray[np.intp], Any]:
-    """J, w_peak, abscissa, the D-region mask and the worst member over
-    ``kp × ki`` (checked axes), without the refined best; and the frequency
-    grid used. For a family: the worst member's J and its w_peak, the largest
-    abscissa, the joint mask, and the grids as a tuple, one per member; each
-    member's default grid is its own."""
+) -> tuple[NDArray, NDArray, NDArray[np.bool_], NDArray[np.intp], Any]:
+    """J, w_peak, the D-region mask and the worst member over ``kp × ki``
+    (checked axes), without the refined best; and the frequency grid used.
+    For a family: the worst member's J and its w_peak, the joint mask, and
+    the grids as a tuple, one per member; each member's default grid is its
+    own."""
     plants = members(plant)
     given = member_grids(plant, w) if isinstance(plant, Family) else [w]
     shape = (len(ki), len(kp))
@@ -187,17 +197,16 @@ def grid_maps(
             g = frequency_grid(p, corners_p, corners_i, w1=w1)
         else:
             g = np.ascontiguousarray(finite_array(g, "w").ravel())
-        out = p._core.sweep((g, w1), (sigma, zeta), kp, ki)
-        maps.append([x.reshape(shape) for x in out])
+        j, wp, _, ok = p._core.sweep((g, w1), (sigma, zeta), kp, ki, False)
+        maps.append([x.reshape(shape) for x in (j, wp, ok)])
         grids.append(g)
     j = np.stack([m[0] for m in maps])
     member = np.argmax(j, axis=0)
     pick = member[None]
     worst_j = np.take_along_axis(j, pick, 0)[0]
     w_peak = np.take_along_axis(np.stack([m[1] for m in maps]), pick, 0)[0]
-    a = np.maximum.reduce([m[2] for m in maps])
-    ok = np.logical_and.reduce([m[3] for m in maps])
-    return worst_j, w_peak, a, ok, member, tuple(grids) if isinstance(plant, Family) else grids[0]
+    ok = np.logical_and.reduce([m[2] for m in maps])
+    return worst_j, w_peak, ok, member, tuple(grids) if isinstance(plant, Family) else grids[0]
 
 
 def grid_j(
@@ -211,7 +220,7 @@ def grid_j(
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_], Any]:
     """J and the D-region mask over ``kp × ki`` (the worst member's J and the
     joint mask for a family), and the frequency grid used."""
-    j, _, _, ok, _, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
+    j, _, ok, _, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
     return j, ok, w
 
 
@@ -254,7 +263,7 @@ def sweep(
     for p in plants:
         w1 = check_w1(w1, p)
     kp, ki = _axis(kp, "kp"), _axis(ki, "ki")
-    j, wp, a, ok, member, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
+    j, wp, ok, member, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
     shape = j.shape
 
     def objective(p: float, i: float) -> float:
@@ -272,8 +281,8 @@ def sweep(
         if refined[2] > j[r, c]:  # never worse than the grid
             refined = (float(kp[c]), float(ki[r]), float(j[r, c]), float(wp[r, c]))
         best = SweepBest(*refined, float(kp[c]), float(ki[r]), float(j[r, c]))
-    for x_ in (j, wp, a, ok, member):
+    for x_ in (j, wp, ok, member):
         x_.setflags(write=False)
     if isinstance(plant, Family):
-        return FamilySweep(plant, sigma, zeta, w1, kp, ki, w, j, wp, a, ok, best, member)
-    return Sweep(plant, sigma, zeta, w1, kp, ki, w, j, wp, a, ok, best)
+        return FamilySweep(plant, sigma, zeta, w1, kp, ki, w, j, wp, ok, best, member)
+    return Sweep(plant, sigma, zeta, w1, kp, ki, w, j, wp, ok, best)

@@ -1,0 +1,130 @@
+"""Large arrays of an exact-delay (or sector) loop are judged by the cells of the
+D-decomposition, row by row, with root counts only near boundary crossings. The verdicts
+must equal a count at every point (small calls, below the threshold, count each point),
+and numpy's roots of a high-order Padé model wherever the abscissa is clear of the line."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hinfpi
+from hinfpi._native import PARALLEL_THRESHOLD
+
+from conftest import DELAYED, RATIONAL, numpy_roots
+
+N = 90  # 8100 points: above the threshold, so the cells decide
+assert N * N > PARALLEL_THRESHOLD
+
+
+def pointwise(plant, kp, ki, **spec):
+    """The certified count at every point: calls below the threshold count each one."""
+    kp, ki = np.ravel(kp), np.ravel(ki)
+    step = PARALLEL_THRESHOLD - 1
+    parts = [
+        hinfpi.contains(plant, kp[s : s + step], ki[s : s + step], **spec)
+        for s in range(0, len(kp), step)
+    ]
+    return np.concatenate(parts)
+
+
+def grid(plant, sigma, pad=0.3):
+    reg = hinfpi.region(plant, sigma)
+    kp0, kp1, ki0, ki1 = reg.window
+    w, h = kp1 - kp0, ki1 - ki0
+    kp = np.linspace(kp0 - pad * w, kp1 + pad * w, N)
+    ki = np.linspace(ki0 - pad * h, ki1 + pad * h, N)
+    return np.meshgrid(kp, ki)
+
+
+def pade_abscissa(plant, kp, ki, order=10):
+    model = plant.approximate(hinfpi.Pade(order))
+    return np.array([numpy_roots(model, p, i).real.max() for p, i in zip(kp, ki, strict=True)])
+
+
+CASES = [
+    ("cstr", 0.0),
+    ("cstr", 0.03),
+    ("fopdt", 0.2),
+    ("integrating", 0.0),
+    ("unstable_fopdt", 0.0),
+]
+
+
+@pytest.mark.parametrize("name,sigma", CASES)
+def test_cells_equal_the_count_at_every_point(name, sigma):
+    plant = DELAYED[name]
+    gp, gi = grid(plant, sigma)
+    mask = hinfpi.contains(plant, gp, gi, sigma=sigma)
+    assert 0.05 < mask.mean() < 0.95, "the grid shows the boundary"
+    np.testing.assert_array_equal(mask.ravel(), pointwise(plant, gp, gi, sigma=sigma))
+    # Shuffled, the same verdicts.
+    perm = np.random.default_rng(1).permutation(gp.size)
+    shuffled = hinfpi.contains(plant, gp.ravel()[perm], gi.ravel()[perm], sigma=sigma)
+    np.testing.assert_array_equal(shuffled, mask.ravel()[perm])
+
+
+@pytest.mark.parametrize("name,sigma", CASES)
+def test_cells_agree_with_numpy_pade_roots(name, sigma):
+    plant = DELAYED[name]
+    gp, gi = grid(plant, sigma)
+    mask = hinfpi.contains(plant, gp, gi, sigma=sigma).ravel()
+    pick = np.random.default_rng(2).choice(gp.size, 400, replace=False)
+    a = pade_abscissa(plant, gp.ravel()[pick], gi.ravel()[pick])
+    clear = np.abs(a + sigma) > 1e-3
+    assert clear.sum() > 300
+    np.testing.assert_array_equal(mask[pick][clear], (a < -sigma)[clear])
+
+
+@pytest.mark.parametrize("sigma,zeta", [(0.0, 0.4), (0.1, 0.3)])
+def test_sector_cells_equal_the_roots(sigma, zeta):
+    plant = RATIONAL["rhp_zero"]
+    gp, gi = grid(plant, sigma)
+    mask = hinfpi.contains(plant, gp, gi, sigma=sigma, zeta=zeta).ravel()
+    np.testing.assert_array_equal(mask, pointwise(plant, gp, gi, sigma=sigma, zeta=zeta))
+    assert mask.any()
+
+
+@pytest.mark.parametrize("name,sigma", [("cstr", 0.03), ("unstable_fopdt", 0.0)])
+def test_sweep_masks_equal_the_counts(name, sigma):
+    plant = DELAYED[name]
+    gp, gi = grid(plant, sigma)
+    s = hinfpi.sweep(plant, gp[0], gi[:, 0], sigma=sigma)
+    np.testing.assert_array_equal(s.admissible.ravel(), pointwise(plant, gp, gi, sigma=sigma))
+    # J is finite exactly where the loop is stable.
+    stable = pointwise(plant, gp, gi).reshape(gp.shape)
+    np.testing.assert_array_equal(np.isfinite(s.J), stable)
+    # The abscissa, computed when asked, is the certified one.
+    np.testing.assert_allclose(s.abscissa, hinfpi.abscissa(plant, gp, gi), atol=1e-10)
+
+
+def test_a_single_row_and_a_single_column():
+    plant = DELAYED["cstr"]
+    kp = np.linspace(-0.5, 3.0, 5000)
+    for ki in (0.02, 0.0):
+        np.testing.assert_array_equal(
+            hinfpi.contains(plant, kp, ki), pointwise(plant, kp, np.full_like(kp, ki))
+        )
+    ki = np.linspace(-0.05, 0.2, 5000)
+    np.testing.assert_array_equal(
+        hinfpi.contains(plant, 0.5, ki), pointwise(plant, np.full_like(ki, 0.5), ki)
+    )
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    k=st.floats(-3.0, 3.0).filter(lambda x: abs(x) > 0.1),
+    tau=st.floats(0.1, 20.0),
+    zeta=st.floats(0.05, 2.0),
+    delay=st.floats(0.05, 10.0),
+    frac=st.floats(0.0, 0.9),
+)
+def test_random_second_order_plants(k, tau, zeta, delay, frac):
+    plant = hinfpi.Plant([k], [tau * tau, 2 * zeta * tau, 1.0], delay)
+    reach = hinfpi.max_decay(plant)
+    sigma = frac * reach.sigma if reach.attained else 0.0
+    gp, gi = grid(plant, sigma, pad=0.5)
+    kp, ki = np.linspace(gp[0, 0], gp[0, -1], 70), np.linspace(gi[0, 0], gi[-1, 0], 70)
+    gp, gi = np.meshgrid(kp, ki)
+    mask = hinfpi.contains(plant, gp, gi, sigma=sigma).ravel()
+    np.testing.assert_array_equal(mask, pointwise(plant, gp, gi, sigma=sigma))
