@@ -6,8 +6,9 @@ frequencies, in the same run, and its memory on a 4000 x 4000 grid.
 (run from the repository root or benches/: it reuses bench_region's numpy baseline)
 
 numpy is timed on a band of rows of the grid (it is slow) and compared by throughput in
-(controller, frequency) pairs per second. Its J is the grid maximum of |S| with no
-stability test and no refinement, which flatters it.
+(controller, frequency) pairs per second; both are the best of 3 runs (the machine is
+shared). The abscissa map is computed on demand and timed on its own. numpy's J is the
+grid maximum of |S| with no stability test and no refinement, which flatters it.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from bench_region import numpy_abscissa
+from bench_region import best_of, numpy_abscissa
 
 import hinfpi
 
@@ -54,13 +55,12 @@ def bench(name, plant, sigma, n, nw, numpy_rows):
     kp0, kp1, ki0, ki1 = reg.window
     kp, ki = np.linspace(kp0, kp1, n), np.linspace(ki0, ki1, n)
     w = np.geomspace(1e-3, 3.0, nw)
+    t_sweep, s = best_of(lambda: hinfpi.sweep(plant, kp, ki, sigma=sigma, w=w))
     t = time.perf_counter()
-    s = hinfpi.sweep(plant, kp, ki, sigma=sigma, w=w)
-    t_sweep = time.perf_counter() - t
+    s.abscissa  # noqa: B018 -- computed on first use: timed on its own
+    t_abs = time.perf_counter() - t
     rows = slice(n // 2 - numpy_rows // 2, n // 2 + numpy_rows // 2)
-    t = time.perf_counter()
-    ref = numpy_j(plant, kp, ki[rows], w)
-    t_np = time.perf_counter() - t
+    t_np, ref = best_of(lambda: numpy_j(plant, kp, ki[rows], w))
     # The same maps from numpy: the abscissa (and so stability) by eigenvalues too.
     model = plant if not plant.has_delay else plant.approximate(hinfpi.Pade(8))
     gp, gi = np.meshgrid(kp, ki[rows])
@@ -76,11 +76,13 @@ def bench(name, plant, sigma, n, nw, numpy_rows):
     peak, mhz, lanes = peak_flops()
     rate = pairs / t_sweep
     print(f"\n{name}: grid {n} x {n}, {nw} frequencies ({pairs:.2e} pairs)")
-    print(f"  hinfpi.sweep : {t_sweep:.3f} s  {rate:.3e} pairs/s (J refined, abscissa, mask, best)")
+    print(f"  hinfpi.sweep : {t_sweep:.3f} s  {rate:.3e} pairs/s (J refined, masks, best)")
     print(f"  numpy        : {t_np:.3f} s for {numpy_rows} rows  {np_pairs / t_np:.3e} pairs/s")
     print(f"  ratio        : {rate / (np_pairs / t_np):,.0f}x against numpy's J alone")
+    both = pairs / (t_sweep + t_abs)
     print(
-        f"  ratio        : {rate / (np_pairs / (t_np + t_eig)):,.0f}x against numpy's J + abscissa "
+        f"  abscissa map : {t_abs:.3f} s on demand; sweep + abscissa "
+        f"{both / (np_pairs / (t_np + t_eig)):,.0f}x numpy's J + abscissa "
         f"(eigvals{' of a Pade(8) model' if plant.has_delay else ''}: {t_eig:.2f} s)"
     )
     print(

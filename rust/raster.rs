@@ -133,10 +133,10 @@ impl Boundaries {
             for (row, &y) in rows.iter_mut().zip(ki) {
                 let Some(list) = row else { continue };
                 // The line, TOL of the spans either side (far above the
-                // rounding of its coefficients).
+                // rounding of its coefficients); a line close to a row's
+                // direction gets an interval as wide as the row, or more.
                 let reach = (TOL * (a.abs() * w + b.abs() * h)).max(1e-300);
-                if a.abs() * w <= reach {
-                    // Along the rows: a row near it may meet it anywhere.
+                if a == 0.0 {
                     if (b * y + c).abs() <= reach {
                         *row = None;
                     }

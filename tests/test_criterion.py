@@ -135,3 +135,33 @@ def test_frequency_grid_errors():
         hinfpi.sensitivity_peak(p, 1.0, 0.05, w=[-0.1, 0.2])
     with pytest.raises(ArgumentError, match="w1"):
         hinfpi.sensitivity_peak(p, 1.0, 0.05, w1=0.1, w=[0.05, 0.2])
+
+
+@pytest.mark.parametrize("case", range(len(LOOPS)))
+def test_sweep_peaks_match_slycot_across_a_grid(case):
+    # The sweep's refinement (Newton from the vertex of the grid parabola) at grid
+    # points all over the stable set, against the Hamiltonian norm.
+    plant, controllers = LOOPS[case]
+    kp, ki = np.array(controllers).T
+    kp_axis = np.linspace(kp.min() - 0.5 * abs(kp.min()) - 0.1, 1.2 * kp.max() + 0.1, 70)
+    ki_axis = np.linspace(0.2 * ki.min(), 1.5 * ki.max(), 70)
+    s = hinfpi.sweep(plant, kp_axis, ki_axis)
+    r, c = np.nonzero(np.isfinite(s.J))
+    assert len(r) > 100
+    pick = np.random.default_rng(case).choice(len(r), 12, replace=False)
+    for k in pick:
+        ref, _ = _slycot_ms(plant, kp_axis[c[k]], ki_axis[r[k]])
+        assert s.J[r[k], c[k]] == pytest.approx(ref, rel=1e-8)
+
+
+def test_exact_delay_sweep_peaks_match_dense_evaluation():
+    plant = hinfpi.examples.cstr()
+    reg = hinfpi.region(plant, 0.0)
+    kp0, kp1, ki0, ki1 = reg.window
+    kp_axis, ki_axis = np.linspace(kp0, kp1, 80), np.linspace(ki0, ki1, 80)
+    s = hinfpi.sweep(plant, kp_axis, ki_axis)
+    r, c = np.nonzero(np.isfinite(s.J))
+    for k in np.random.default_rng(5).choice(len(r), 6, replace=False):
+        ref, _ = _dense(plant, kp_axis[c[k]], ki_axis[r[k]], 1e-4, 1e2)
+        assert s.J[r[k], c[k]] >= ref * (1 - 1e-12)
+        assert s.J[r[k], c[k]] == pytest.approx(ref, rel=1e-9)
