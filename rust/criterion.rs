@@ -293,9 +293,13 @@ fn newton_min(
         if x.is_nan() || x <= a || x >= b {
             return None;
         }
-        if step.abs() <= 1e-9 * x {
-            // The quadratic model's minimum, f - g²/2h: off by O(step³).
-            return Some((x, (f - 0.5 * g * step).max(0.0)));
+        // The quadratic model's minimum f - g²/2h is off by O(step³): taken
+        // once the correction itself is below 1e-10 of f (from the
+        // parabola's vertex, often at the first evaluation), or the step
+        // below rounding.
+        let correction = 0.5 * g * step;
+        if correction.abs() <= 1e-10 * f || step.abs() <= 1e-13 * x {
+            return Some((x, (f - correction).max(0.0)));
         }
     }
     None
