@@ -7,6 +7,7 @@ import pytest  # noqa: E402
 from matplotlib.backend_bases import KeyEvent, MouseEvent  # noqa: E402
 
 import hinfpi  # noqa: E402
+from hinfpi.margins import loop_response  # noqa: E402
 
 
 @pytest.fixture
@@ -207,3 +208,83 @@ def test_what_was_asked_for_is_shown_or_said(tmp_path):
     assert texts.count("unstable") == 3 and math.isnan(slow.info["Ts meas"])
     for e in (fast, slow):
         plt.close(e.fig)
+
+
+def _pixels(ex):
+    return np.asarray(ex.fig.canvas.buffer_rgba()).copy()
+
+
+def _blits_only(ex, action):
+    """Run `action` and check that it redrew by blitting, not by a full draw."""
+    canvas, full = ex.fig.canvas, []
+    canvas.draw_idle = lambda *a, **k: full.append(1)
+    try:
+        action()
+    finally:
+        del canvas.draw_idle
+    assert not full
+
+
+def test_a_blitted_click_shows_what_a_full_draw_shows(ex):
+    _click(ex, 0.6, 0.04)  # the first click sets the panels' limits: a full draw
+    ex.fig.canvas.draw()
+    _blits_only(ex, lambda: _click(ex, 0.62, 0.041))
+    blitted = _pixels(ex)
+    ex.fig.canvas.draw()
+    np.testing.assert_array_equal(blitted, _pixels(ex))
+    # And the blitted artists are the new point's.
+    kp, ki = ex.selected
+    ref = hinfpi.step_response(ex.plant, kp, ki)
+    np.testing.assert_allclose(ex.ax_ref.get_lines()[0].get_ydata(), ref.y, atol=1e-12)
+    w = ex.ax_bode.get_lines()[0].get_xdata()
+    np.testing.assert_allclose(
+        ex.ax_bode.get_lines()[0].get_ydata(), np.abs(loop_response(ex.plant, kp, ki, w))
+    )
+    texts = [c.get_text().get_text() for c in ex.ax_table.tables[0].get_celld().values()]
+    assert f"{kp:.4g}" in texts and f"{ref.settling_time:.4g}" in texts
+
+
+def test_a_blitted_slider_change_shows_what_a_full_draw_shows(ex):
+    _click(ex, 0.6, 0.04)
+    ex.fig.canvas.draw()
+    for move in (lambda: ex.slider.set_val(0.95 * ex.sigma), lambda: ex.ts_slider.set_val(80)):
+        _blits_only(ex, move)
+        blitted = _pixels(ex)
+        ex.fig.canvas.draw()
+        np.testing.assert_array_equal(blitted, _pixels(ex))
+    assert ex.sigma == pytest.approx(np.log(50) / 80)
+    assert "80" in ex.ax_plane.get_title()
+    # The table still shows the clicked point, over the new plane.
+    assert ex.info["kp"] == pytest.approx(ex.selected[0])
+
+
+def test_a_saved_explorer_shows_every_layer(ex, tmp_path):
+    # The layers are animated artists, which a plain savefig skips; the
+    # explorer draws them into every render (docs/screenshots.py saves one).
+    from matplotlib.image import imread
+
+    _click(ex, 0.6, 0.04)
+    ex.fig.canvas.draw()
+    ex.fig.savefig(tmp_path / "shot.png", dpi=ex.fig.dpi)
+    saved = imread(tmp_path / "shot.png")
+    np.testing.assert_allclose(saved, _pixels(ex) / 255.0, atol=1 / 255)
+
+
+def test_iso_curves_follow_the_region_within_a_kept_view(ex):
+    frame = ex.frame
+    ex.slider.set_val(1.05 * ex.sigma)  # a smaller region that still fills the view
+    assert ex.frame == frame
+    reg = hinfpi.region(ex.plant, ex.sigma)
+    kp0, kp1, ki0, ki1 = reg.bounds
+    x0, x1, y0, y1 = frame
+    assert x0 < kp0 and kp1 < x1 and y0 < ki0 and ki1 < y1
+    assert ex.iso
+    for m, curves in ex.iso.items():
+        for c in curves:
+            assert hinfpi.contains(ex.plant, c[:, 0], c[:, 1], sigma=ex.sigma).all()
+            j = hinfpi.sensitivity_peak(ex.plant, c[:, 0], c[:, 1])[0]
+            np.testing.assert_allclose(j, m, rtol=1e-8)
+    # The map is the sweep at the new sigma, over the kept view.
+    ref = hinfpi.sweep(ex.plant, ex.sweep.kp, ex.sweep.ki, sigma=ex.sigma)
+    mask = np.ma.getmaskarray(ex.mesh.get_array()).reshape(ref.J.shape)
+    np.testing.assert_array_equal(mask, ~(ref.admissible & np.isfinite(ref.J)))

@@ -15,6 +15,14 @@
 
 Everything goes through matplotlib's event system, so the explorer runs (and
 is tested) headless on the Agg backend with synthetic events.
+
+Drawing is layered so that the mouse is followed: a full draw renders the
+static figure (the right-hand panels' frames, ticks and labels), then the
+plane layer (the map, its colour bar and the sliders) and then the point layer
+(the marker, the responses, the titles and the table), keeping a copy of the
+pixels under each layer. A click redraws only the point layer over its copy,
+a σ change the plane and point layers (blitting); a full draw happens only
+when a response leaves its panel's limits.
 """
 
 from __future__ import annotations
@@ -37,7 +45,7 @@ from .margins import loop_response, margins
 from .optimize import MAX_GRID, iso_curves
 from .plant import Plant
 from .plots import label_plane, mark_best
-from .region import region
+from .region import contains, region
 from .responses import step_response
 from .roots import abscissa, max_decay
 from .specification import specification
@@ -52,6 +60,9 @@ LEVELS = (1.1, 1.2, 1.3, 1.4, 1.6, 1.8, 2.0, 2.5, 3.0)
 PAD = 0.12
 #: ln(1/band) for the 2 % band: Ts = SETTLE / σ.
 SETTLE = math.log(50.0)
+#: A σ change keeps the view while the region fits in it and fills at least
+#: this share of it on each axis, so that the maps made for it are reused.
+KEEP = 0.5
 
 
 class Explorer:
@@ -81,13 +92,23 @@ class Explorer:
         self.saved: dict[str, Path] = {}
         self.zoomed = False
         self._mark: Any = None
+        self.frame: tuple[float, float, float, float] | None = None
         reach = max_decay(plant).sigma
         if not reach > 0:
             raise ArgumentError("plant: no PI stabilises it, there is nothing to explore")
         self.stability_window = region(plant, 0.0, zeta=zeta).window
         # Loops slower than 10 times the longest Ts the sliders offer are cut there.
         self.max_horizon = 10.0 * SETTLE / (0.05 * reach)
+        # Per frame, maps that do not depend on σ: the measured responses, and
+        # the iso-J curves over the stability region (clipped to each σ's).
         self._measured: dict[tuple[float, float, float, float], Any] = {}
+        self._stable_sweep: dict[tuple[float, float, float, float], Any] = {}
+        self._iso_all: dict[tuple[tuple[float, float, float, float], float], list[Any]] = {}
+        # The pixels under the plane layer and under the point layer, and the
+        # canvas size they were taken at (see _on_draw).
+        self._under_plane: Any = None
+        self._under_point: Any = None
+        self._size: tuple[int, int] | None = None
         self.fig = plt.figure(figsize=(13, 8), layout="constrained")
         # The bottom strip is the sliders': the layout keeps the axes above it.
         self.fig.get_layout_engine().set(rect=(0.0, 0.06, 1.0, 0.94))
@@ -118,26 +139,83 @@ class Explorer:
             ts_max,
             valinit=SETTLE / self.slider.val if self.slider.val > 0 else ts_max,
         )
+        for s in (self.slider, self.ts_slider):
+            s.drawon = False  # the explorer redraws what a change touches, by blitting
         self.slider.on_changed(self.set_sigma)
         self.ts_slider.on_changed(self.set_settling_time)
         self.fig.canvas.mpl_connect("button_press_event", self._on_click)
         self.fig.canvas.mpl_connect("key_press_event", self._on_key)
         self.cbar = None
+        self._build_point_panels()
         self.set_sigma(self.slider.val)
         self.cbar = self.fig.colorbar(self.mesh, ax=self.ax_plane, label="J", shrink=0.8)
-        # The right panels' labels as they will be, so that the layout leaves room.
-        for ax, label in (
-            (self.ax_ref, "y (reference step)"),
-            (self.ax_load, "y (load step)"),
-            (self.ax_bode, "|L(jω)|"),
-        ):
-            ax.set_ylabel(label)
-            ax.set_title("click a point of the plane", fontsize=9)
-        self.ax_bode.set_xlabel("ω")
         # Lay out once, then freeze: re-solving the constrained layout on every
         # click costs more than everything else a click does.
         self.fig.canvas.draw()
         self.fig.set_layout_engine("none")
+        # From now on the full draw leaves out both layers and _on_draw adds them.
+        for a in self._plane_layer():
+            a.set_animated(True)
+        self.fig.canvas.mpl_connect("draw_event", self._on_draw)
+        self.fig.canvas.draw_idle()
+
+    def _build_point_panels(self) -> None:
+        """The right-hand panels' artists, made once; a click sets their data.
+        The green 2 % band and the unity line are static, the rest animated."""
+        self.lines = {}
+        for ax, label, key in (
+            (self.ax_ref, "y (reference step)", "reference"),
+            (self.ax_load, "y (load step)", "load"),
+            (self.ax_bode, "|L(jω)|", "bode"),
+        ):
+            (self.lines[key],) = ax.plot([], [], color="tab:blue", animated=True)
+            ax.grid(alpha=0.3)
+            ax.set_ylabel(label)
+            ax.set_title("click a point of the plane", fontsize=9)
+            ax.title.set_animated(True)
+        self.ax_ref.axhspan(0.98, 1.02, color="tab:green", alpha=0.15)
+        self.ax_bode.set_xscale("log")
+        self.ax_bode.set_yscale("log")
+        self.ax_bode.axhline(1.0, color="grey", lw=0.8)
+        self.ax_bode.set_xlabel("ω")
+        self.bode_w = np.geomspace(1e-3, 10.0, 600) / max(self.plant.delay, 1e-3)
+        self.ax_bode.set_xlim(self.bode_w[0], self.bode_w[-1])
+        self.table = self._make_table()
+
+    def _make_table(self) -> Any:
+        """The table of the clicked controller: names in bold, values blank
+        until a click. The table is static and a click redraws only its value
+        cells, so the columns have fixed widths, room for ``-0.0001234``."""
+        names = [
+            "kp",
+            "ki",
+            "Kc",
+            f"Ti [{self.time_unit}]",
+            "J",
+            "Ms",
+            "GM",
+            "PM [°]",
+            "DM",
+            "Ts meas",
+            "overshoot %",
+            "load IAE",
+        ]
+        items = [(k, "") for k in names]
+        rows = [sum(items[i : i + 3], ()) for i in range(0, len(items), 3)]
+        table = self.ax_table.table(
+            cellText=rows, loc="center", cellLoc="center", colWidths=(0.19, 0.143) * 3
+        )
+        table.auto_set_font_size(False)
+        table.set_fontsize(8.5)
+        table.scale(1.0, 1.25)
+        self.value_cells = []
+        for (_, col), cell in sorted(table.get_celld().items()):
+            if col % 2 == 0:
+                cell.set_text_props(weight="bold")
+                cell.set_facecolor("#eeeeee")
+            else:
+                self.value_cells.append(cell)
+        return table
 
     @property
     def sigma(self) -> float:
@@ -151,7 +229,58 @@ class Explorer:
     @property
     def window(self) -> tuple[float, float, float, float]:
         """The view: kp0, kp1, ki0, ki1."""
+        assert self.frame is not None
         return self.frame
+
+    # Drawing --------------------------------------------------------------
+
+    def _plane_layer(self) -> list[Any]:
+        """What a σ change redraws: the plane, its colour bar, the sliders."""
+        cbar = [] if self.cbar is None else [self.cbar.ax]
+        return [self.ax_plane, *cbar, self.ax_slider, self.ax_ts]
+
+    def _point_layer(self) -> list[Any]:
+        """What a click redraws."""
+        mark = [] if self._mark is None else [self._mark]
+        axes = (self.ax_ref, self.ax_load, self.ax_bode)
+        # The value cells are opaque: drawn again, they cover the old values.
+        return [*mark, *self.lines.values(), *(ax.title for ax in axes), *self.value_cells]
+
+    def _on_draw(self, event: Any) -> None:
+        """After a full draw (which skips animated artists): add the layers,
+        keeping the pixels under each when the renderer can give them (Agg,
+        and the Agg-based interactive backends; a vector savefig cannot)."""
+        r = event.renderer
+        keep = hasattr(r, "copy_from_bbox")
+        if keep:
+            self._under_plane = r.copy_from_bbox(self.fig.bbox)
+            self._size = (int(r.width), int(r.height))
+        for a in self._plane_layer():
+            a.draw(r)
+        if keep:
+            self._under_point = r.copy_from_bbox(self.fig.bbox)
+        for a in self._point_layer():
+            a.draw(r)
+
+    def _blit(self, plane: bool) -> None:
+        """Redraw the point layer (and the plane layer first if `plane`) over
+        the pixels kept at the last full draw, and show them. A full draw
+        instead when there are none yet or the canvas changed size."""
+        canvas = self.fig.canvas
+        r = canvas.get_renderer() if hasattr(canvas, "get_renderer") else None
+        if r is None or self._size is None or self._size != (int(r.width), int(r.height)):
+            canvas.draw_idle()
+            return
+        if plane:
+            r.restore_region(self._under_plane)
+            for a in self._plane_layer():
+                a.draw(r)
+            self._under_point = r.copy_from_bbox(self.fig.bbox)
+        else:
+            r.restore_region(self._under_point)
+        for a in self._point_layer():
+            a.draw(r)
+        canvas.blit(self.fig.bbox)
 
     # The plane ------------------------------------------------------------
 
@@ -164,7 +293,7 @@ class Explorer:
         """Recompute the region for σ, frame it, and redraw the plane."""
         self._move(self.ts_slider, SETTLE / sigma if sigma > 0 else self.ts_slider.valmax)
         self.region = region(self.plant, sigma, zeta=self.zeta)
-        self._reframe()
+        self._reframe(keep=True)
 
     @staticmethod
     def _move(slider: Any, value: float) -> None:
@@ -186,20 +315,35 @@ class Explorer:
         self.zoomed = True
         self._reframe()
 
-    def _reframe(self) -> None:
+    def _reframe(self, keep: bool = False) -> None:
+        """Frame the region, padded; with `keep`, the view stays while the
+        region fits in it and fills :data:`KEEP` of it (a drag of a slider
+        then reuses the maps of one frame)."""
         box = self.region.bounds
         if self.zoomed or box is None:
             self.frame = self.stability_window
         else:
             kp0, kp1, ki0, ki1 = box
-            dp, di = PAD * (kp1 - kp0), PAD * (ki1 - ki0)
-            self.frame = (kp0 - dp, kp1 + dp, ki0 - di, ki1 + di)
+            if not (keep and self.frame is not None and self._holds(self.frame, box)):
+                dp, di = PAD * (kp1 - kp0), PAD * (ki1 - ki0)
+                self.frame = (kp0 - dp, kp1 + dp, ki0 - di, ki1 + di)
         self._compute()
+
+    @staticmethod
+    def _holds(
+        frame: tuple[float, float, float, float], box: tuple[float, float, float, float]
+    ) -> bool:
+        """Whether the view `frame` holds the region's `box` and shows it large enough."""
+        x0, x1, y0, y1 = frame
+        kp0, kp1, ki0, ki1 = box
+        inside = x0 < kp0 and kp1 < x1 and y0 < ki0 and ki1 < y1
+        return inside and kp1 - kp0 >= KEEP * (x1 - x0) and ki1 - ki0 >= KEEP * (y1 - y0)
 
     def _measured_map(self, kp: NDArray[np.float64], ki: NDArray[np.float64]) -> Any:
         """The measured responses over the frame. They do not depend on σ: a
         map made for a frame that holds this one, at least half its size on
         each axis (so its contour keeps half the resolution), is reused."""
+        assert self.frame is not None
         x0, x1, y0, y1 = self.frame
         for (a0, a1, b0, b1), ts in self._measured.items():
             inside = a0 <= x0 and x1 <= a1 and b0 <= y0 and y1 <= b1
@@ -208,9 +352,37 @@ class Explorer:
         self._measured[self.frame] = time_sweep(self.plant, kp, ki, max_horizon=self.max_horizon)
         return self._measured[self.frame]
 
+    def _iso_level(self, m: float) -> list[NDArray[np.float64]]:
+        """The iso-J curves at `m` inside the current D-region. J does not
+        depend on σ: the curves are traced once per frame over the stability
+        region, then kept where they lie in the region of this σ."""
+        assert self.frame is not None
+        key = (self.frame, m)
+        if key not in self._iso_all:
+            if self.frame not in self._stable_sweep:
+                sw = self.sweep
+                self._stable_sweep[self.frame] = sweep(
+                    self.plant, sw.kp, sw.ki, sigma=0.0, zeta=self.zeta, w1=self.w1
+                )
+            self._iso_all[key] = iso_curves(self.plant, self._stable_sweep[self.frame], m)
+        curves = self._iso_all[key]
+        if not curves or self.sigma == 0:
+            return list(curves)
+        pts = np.concatenate(curves)
+        ok = contains(self.plant, pts[:, 0], pts[:, 1], sigma=self.sigma, zeta=self.zeta)
+        out = []
+        splits = np.cumsum([len(c) for c in curves])[:-1]
+        for c, inside in zip(curves, np.split(ok, splits), strict=True):
+            for run in np.split(np.arange(len(c)), np.flatnonzero(~inside)):
+                run = run[inside[run]]
+                if len(run) >= 2:
+                    out.append(c[run])
+        return out
+
     def _compute(self) -> None:
         """The maps over the frame: J, the admissible mask, the measured
         responses (cached per frame; they do not depend on σ) and iso-J."""
+        assert self.frame is not None
         sigma = self.sigma
         kp0, kp1, ki0, ki1 = self.frame
         kp, ki = np.linspace(kp0, kp1, self.grid), np.linspace(ki0, ki1, self.grid)
@@ -223,12 +395,15 @@ class Explorer:
         if self.shown.count():
             lo, hi = float(self.shown.min()), float(self.shown.max())
             for m in (x for x in LEVELS if lo < x < hi):
-                self.iso[m] = iso_curves(self.plant, self.sweep, m)
+                self.iso[m] = self._iso_level(m)
         self._draw_plane()
 
     def _draw_plane(self) -> None:
         ax = self.ax_plane
-        ax.clear()
+        # Only the drawn artists go: clearing the axes would rebuild its ticks
+        # and labels, a third of the cost of a σ change.
+        for a in [*ax.lines, *ax.collections, *ax.texts]:
+            a.remove()
         sw = self.sweep
         self.mesh = ax.pcolormesh(sw.kp, sw.ki, self.shown, shading="nearest", cmap="viridis_r")
         if self.cbar is not None and self.shown.count():
@@ -252,13 +427,14 @@ class Explorer:
             ax.plot(p, i, "o", color="orange", mec="black")
         self._mark = None
         self._mark_selected()
+        assert self.frame is not None
         label_plane(ax, self.frame)
         ax.set_title(
             f"J over Re s < -{sigma:.4g} (Ts ≈ {ts:.3g}); magenta: measured Ts ≤ {ts:.3g}"
             if sigma > 0
             else "J over the stability region"
         )
-        self.fig.canvas.draw_idle()
+        self._blit(plane=True)
 
     # A point --------------------------------------------------------------
 
@@ -269,17 +445,12 @@ class Explorer:
         self.reference = step_response(plant, kp, ki)
         self.load = step_response(plant, kp, ki, input="load")
         self.margins = margins(plant, kp, ki)
-        for ax, r, what in (
-            (self.ax_ref, self.reference, "reference"),
-            (self.ax_load, self.load, "load"),
-        ):
-            ax.clear()
-            ax.plot(r.t, r.y, color="tab:blue")
-            ax.grid(alpha=0.3)
-            ax.set_ylabel(f"y ({what} step)")
-        self.ax_ref.axhspan(0.98, 1.02, color="tab:green", alpha=0.15)
         m = self.margins
         self._table(kp, ki)
+        bode = np.abs(loop_response(plant, kp, ki, self.bode_w))
+        self.lines["reference"].set_data(self.reference.t, self.reference.y)
+        self.lines["load"].set_data(self.load.t, self.load.y)
+        self.lines["bode"].set_data(self.bode_w, bode)
         self.ax_ref.set_title(
             f"kp={kp:.4g} ki={ki:.4g}: Ts {self.reference.settling_time:.3g}, "
             f"overshoot {self.reference.overshoot:.2g} %, Ms {m.ms:.3g}, PM {m.phase_margin:.0f}°",
@@ -288,29 +459,36 @@ class Explorer:
         self.ax_load.set_title(
             f"load: IAE {self.load.iae:.3g}, peak {self.load.peak:.3g}", fontsize=9
         )
-        w = np.geomspace(1e-3, 10.0, 600) / max(plant.delay, 1e-3)
-        self.ax_bode.clear()
-        self.ax_bode.loglog(w, np.abs(loop_response(plant, kp, ki, w)), color="tab:blue")
-        self.ax_bode.axhline(1.0, color="grey", lw=0.8)
-        self.ax_bode.set_xlabel("ω")
-        self.ax_bode.set_ylabel("|L(jω)|")
         self.ax_bode.set_title(
             f"GM {m.gain_margin:.3g}, delay margin {m.delay_margin:.3g}", fontsize=9
         )
-        # Only the marker moves on the plane: redrawing the map costs more
-        # than everything else a click does.
+        # New limits change the static figure (ticks): a full draw; else only
+        # the marker and the point's artists are redrawn.
+        ref, load = self.reference, self.load
+        moved = [
+            _limits(self.ax_ref, "x", ref.t, (0.0, 0.0), origin=True),
+            _limits(self.ax_ref, "y", ref.y, (0.0, 1.1)),
+            _limits(self.ax_load, "x", load.t, (0.0, 0.0), origin=True),
+            _limits(self.ax_load, "y", load.y, (0.0, 0.0)),
+            _limits(self.ax_bode, "y", bode, (0.5, 2.0), log=True),
+        ]
         self._mark_selected()
-        self.fig.canvas.draw_idle()
+        if any(moved):
+            self.fig.canvas.draw_idle()
+        else:
+            self._blit(plane=False)
 
     def _mark_selected(self) -> None:
         if self._mark is not None:
             self._mark.remove()
             self._mark = None
         if self.selected is not None:
-            (self._mark,) = self.ax_plane.plot(*self.selected, "+", ms=16, mew=2, color="red")
+            (self._mark,) = self.ax_plane.plot(
+                *self.selected, "+", ms=16, mew=2, color="red", animated=True
+            )
 
     def _table(self, kp: float, ki: float) -> None:
-        """The clicked controller's settings and figures, as a small table."""
+        """The clicked controller's settings and figures, into the table."""
         pi, m, unit = PI(kp, ki), self.margins, self.time_unit
         stable = bool(abscissa(self.plant, kp, ki) < 0)
         measured = {
@@ -331,22 +509,8 @@ class Explorer:
             # An unstable loop's simulated figures are only how fast it diverges.
             **(measured if stable else dict.fromkeys(measured, math.nan)),
         }
-        items = [
-            (k, "unstable" if k in measured and not stable else f"{v:.4g}")
-            for k, v in self.info.items()
-        ]
-        rows = [sum(items[i : i + 3], ()) for i in range(0, len(items), 3)]
-        ax = self.ax_table
-        ax.clear()
-        ax.set_axis_off()
-        table = ax.table(cellText=rows, loc="center", cellLoc="center")
-        table.auto_set_font_size(False)
-        table.set_fontsize(8.5)
-        table.auto_set_column_width(range(6))
-        for (_, col), cell in table.get_celld().items():
-            if col % 2 == 0:
-                cell.set_text_props(weight="bold")
-                cell.set_facecolor("#eeeeee")
+        for cell, (k, v) in zip(self.value_cells, self.info.items(), strict=True):
+            cell.get_text().set_text("unstable" if k in measured and not stable else f"{v:.4g}")
 
     def add(self) -> None:
         """Add the selected point to the catalogue."""
@@ -375,16 +539,55 @@ class Explorer:
             self.select(event.xdata, event.ydata)
 
     def _on_key(self, event: Any) -> None:
+        # Each action with whether the plane's markers must be redrawn after
+        # it (f and z reframe, and so redraw, themselves).
         actions = {
-            "a": self.add,
-            "s": self.save,
-            "c": self.added.clear,
-            "f": self.fit,
-            "z": self.zoom_out,
+            "a": (self.add, True),
+            "s": (self.save, False),
+            "c": (self.added.clear, True),
+            "f": (self.fit, False),
+            "z": (self.zoom_out, False),
         }
         if event.key in actions:
-            actions[event.key]()
-            self._draw_plane()
+            action, redraw = actions[event.key]
+            action()
+            if redraw:
+                self._draw_plane()
+
+
+def _limits(
+    ax: Any,
+    which: str,
+    values: NDArray[np.float64],
+    least: tuple[float, float],
+    *,
+    log: bool = False,
+    origin: bool = False,
+) -> bool:
+    """Fit the `which` ("x" or "y") axis of `ax` to `values`, showing at least
+    the span `least`, with room to spare; unless its limits already hold them
+    and they fill at least :data:`KEEP` of it. Kept limits keep the ticks, so
+    that a click can blit. With `origin` the axis starts at least[0] (time).
+    Returns whether the limits changed."""
+    v = values[np.isfinite(values)]
+    if log:
+        v = v[v > 0]
+    lo, hi = least
+    if v.size:
+        lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
+    scale = math.log10 if log else float
+    lo, hi = scale(lo), scale(hi)
+    if hi <= lo:
+        hi = lo + 1.0
+    get, put = (ax.get_xlim, ax.set_xlim) if which == "x" else (ax.get_ylim, ax.set_ylim)
+    c0, c1 = (scale(c) for c in get())
+    if c0 <= lo and hi <= c1 and hi - lo >= KEEP * (c1 - c0):
+        return False
+    # The room lets the responses of nearby clicks fit as well.
+    room = 0.5 if log else 0.15 * (hi - lo)
+    lo, hi = (lo if origin else lo - room), hi + room
+    put(*((10.0**lo, 10.0**hi) if log else (lo, hi)))
+    return True
 
 
 def explore(
