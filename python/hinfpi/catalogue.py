@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 
 from ._arrays import integer, real_number
 from ._json import dumps
@@ -323,14 +324,22 @@ class Catalogue:
         return buf.getvalue()
 
 
+def _near(pts: NDArray[np.object_], reg: Region, tol: float) -> NDArray[np.bool_]:
+    """Whether each point lies within `tol` of the region's boundary. The
+    boundary is prepared (indexed) first: a plain distance to it costs a
+    quarter of the catalogue's time on the CSTR."""
+    edge = reg.geometry.boundary
+    shapely.prepare(edge)
+    return shapely.dwithin(pts, edge, tol)
+
+
 def _boundary_points(reg: Region, n: int) -> list[tuple[float, float, complex]]:
     """n points of the complex-root boundary where it bounds the region,
     evenly spread in arc length (ends excluded: the corners)."""
     crb = reg.curves[0]
     kp0, kp1, ki0, ki1 = reg.window
     span = np.array([kp1 - kp0, ki1 - ki0])
-    pts = shapely.points(crb.kp, crb.ki)
-    on = shapely.distance(pts, reg.geometry.boundary) <= 1e-9 * float(span.max())
+    on = _near(shapely.points(crb.kp, crb.ki), reg, 1e-9 * float(span.max()))
     idx = np.flatnonzero(on)
     if len(idx) < 2:
         raise ArgumentError("placement: the region has no complex-root boundary to place on")
@@ -352,10 +361,7 @@ def _family_boundary_points(reg: Region, n: int) -> list[tuple[float, float, com
         (c.kp[k], c.ki[k], c.s[k])
         for c in reg.curves
         if c.kind == "complex"
-        for k in np.flatnonzero(
-            shapely.distance(shapely.points(c.kp, c.ki), reg.geometry.boundary)
-            <= 1e-9 * float(span.max())
-        )
+        for k in np.flatnonzero(_near(shapely.points(c.kp, c.ki), reg, 1e-9 * float(span.max())))
     ]
     if len(rows) < 2:
         raise ArgumentError("placement: the region has no complex-root boundary to place on")

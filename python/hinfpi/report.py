@@ -51,6 +51,9 @@ FIGURES = (
     ("bode", plot_bode, "Bode diagram of the recommended loop with its gain and phase margins."),
 )
 
+#: The figures' resolution (PNG; the SVG's embedded images).
+DPI = 130
+
 _COLUMNS = (
     ("name", "", "{}"),
     ("kp", "kp", "{:.4g}"),
@@ -87,12 +90,22 @@ def _svg_inline(path: Path, name: str) -> str:
 
 
 def _save(fig: Any, out: Path, name: str, written: dict[str, Path]) -> None:
-    """`fig` as PNG and SVG, recorded in `written`, then closed."""
+    """`fig` as PNG and SVG, recorded in `written`, then closed.
+
+    The constrained layout is solved once and then dropped for both files:
+    with a layout engine, savefig solves it twice per file (a dry-run draw,
+    then the draw), which costs more than drawing. It is solved at the PNG's
+    dpi, so that the PNG's draw reuses the text measured for it."""
     import matplotlib.pyplot as plt
 
+    fig.set_dpi(DPI)
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        engine.execute(fig)
+        fig.set_layout_engine(None)  # no engine at all: "none" keeps the dry run
     for ext in ("png", "svg"):
         path = out / f"{name}.{ext}"
-        fig.savefig(path, dpi=130)
+        fig.savefig(path, dpi=DPI)
         written[f"{name}.{ext}"] = path
     plt.close(fig)
 
