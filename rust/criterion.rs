@@ -11,20 +11,25 @@ use crate::poly;
 use num_complex::Complex64 as C;
 
 /// G(jω) once per frequency, as the four real coefficients of the affine map:
-/// Re(1+L) = 1 + kp·re_p + ki·re_i, Im(1+L) = kp·im_p + ki·im_i.
+/// Re(1+L) = 1 + kp·re_p + ki·re_i, Im(1+L) = kp·im_p + ki·im_i; and
+/// G and dG/dω, for the cubic Hermite model of |1 + L|² between grid points.
 pub struct FrequencyData {
     pub w: Vec<f64>,
     re_p: Vec<f64>,
     im_p: Vec<f64>,
     re_i: Vec<f64>,
     im_i: Vec<f64>,
+    g: Vec<C>,
+    dg: Vec<C>,
 }
 
 impl FrequencyData {
     pub fn new(plant: &Plant, w: &[f64]) -> Self {
-        let g: Vec<C> = w.iter().map(|&w| plant.eval(C::new(0.0, w))).collect();
+        let (g, dg): (Vec<C>, Vec<C>) = w.iter().map(|&w| plant_derivative(plant, w)).unzip();
         FrequencyData {
             w: w.to_vec(),
+            g: g.clone(),
+            dg,
             re_p: g.iter().map(|g| g.re).collect(),
             im_p: g.iter().map(|g| g.im).collect(),
             // G/(jω) = (Im G - j Re G)/ω
@@ -236,6 +241,28 @@ pub fn grid_minimum<L: Controllers>(fd: &FrequencyData, l: &L, m: &mut [f64], at
     tile_body::<false, L>(fd, l, m, at)
 }
 
+/// G(jω) and dG/dω = j G'(s) at s = jω, with the exact delay.
+fn plant_derivative(plant: &Plant, w: f64) -> (C, C) {
+    let s = C::new(0.0, w);
+    let (n, n1) = poly::eval_with_derivative(plant.num(), s);
+    let (d, d1) = poly::eval_with_derivative(plant.den(), s);
+    let e = (-plant.delay() * s).exp();
+    let r = n / d;
+    let g = r * e;
+    let dg = ((n1 - r * d1) / d - r * plant.delay()) * e;
+    (g, C::new(0.0, 1.0) * dg)
+}
+
+/// |1 + L(jω)|² and its ω-derivative at grid point k, from the stored G, G'.
+fn grid_value_slope(fd: &FrequencyData, (kp, ki): (f64, f64), k: usize) -> (f64, f64) {
+    let w = fd.w[k];
+    let c = C::new(kp, -ki / w);
+    let dc = C::new(0.0, ki / (w * w));
+    let f = C::new(1.0, 0.0) + c * fd.g[k];
+    let df = dc * fd.g[k] + c * fd.dg[k];
+    (f.norm_sqr(), 2.0 * (f.conj() * df).re)
+}
+
 /// |1 + L(jω)|² with the exact plant.
 #[inline]
 pub fn return_difference2(plant: &Plant, kp: f64, ki: f64, w: f64) -> f64 {
@@ -374,26 +401,39 @@ pub fn brent_min(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, rtol: f64) -> (
     (x, fx)
 }
 
-/// Where Newton starts: the vertex of the parabola through the grid values
-/// at k - 1, k, k + 1 (off the true minimum by O(h²) of the grid's spacing
-/// h, where ω_k is off by O(h)); ω_k at the grid's ends or when the three
-/// values are not convex.
-fn parabola_start(fd: &FrequencyData, pi: (f64, f64), k: usize) -> f64 {
-    let pairs = Pairs { kp: &[], ki: &[] };
-    if k == 0 || k + 1 >= fd.len() {
+/// Where Newton starts: the minimum of the cubic Hermite model of
+/// |1 + L|² on the grid interval beside ω_k where the slope changes sign,
+/// from the values and slopes of the stored G and G' (off the true minimum
+/// by O(h³) of the grid's spacing h, so that one exact evaluation usually
+/// settles the peak); ω_k when the model has no such minimum.
+fn hermite_start(fd: &FrequencyData, pi: (f64, f64), k: usize) -> f64 {
+    let (fk, dk) = grid_value_slope(fd, pi, k);
+    let j = if dk < 0.0 { k + 1 } else { k.wrapping_sub(1) };
+    if j >= fd.len() {
         return fd.w[k];
     }
-    let f = |k: usize| Pairs::value::<false>(pairs.at(fd, k), pi);
-    let (x0, x1, x2) = (fd.w[k - 1], fd.w[k], fd.w[k + 1]);
-    let (f0, f1, f2) = (f(k - 1), f(k), f(k + 1));
-    let (d0, d2) = (x1 - x0, x1 - x2);
-    let den = d0 * (f1 - f2) - d2 * (f1 - f0);
-    let x = x1 - 0.5 * (d0 * d0 * (f1 - f2) - d2 * d2 * (f1 - f0)) / den;
-    if f0 >= f1 && f2 >= f1 && x > x0 && x < x2 {
-        x
+    let (fj, dj) = grid_value_slope(fd, pi, j);
+    let ((x0, f0, d0), (x1, f1, d1)) = if j > k {
+        ((fd.w[k], fk, dk), (fd.w[j], fj, dj))
     } else {
-        x1
+        ((fd.w[j], fj, dj), (fd.w[k], fk, dk))
+    };
+    if !(d0 < 0.0 && d1 > 0.0) {
+        return fd.w[k];
     }
+    // p'(t) = A t² + B t + C on t in [0, 1], with p' < 0 at 0 and > 0 at 1:
+    // one root in between, taken by the stable form of the quadratic.
+    let h = x1 - x0;
+    let a = 6.0 * (f0 - f1) + 3.0 * h * (d0 + d1);
+    let b = 6.0 * (f1 - f0) - h * (4.0 * d0 + 2.0 * d1);
+    let c = h * d0;
+    let disc = (b * b - 4.0 * a * c).max(0.0);
+    let q = -0.5 * (b + disc.sqrt().copysign(b));
+    let t = [q / a, c / q]
+        .into_iter()
+        .find(|t| (0.0..=1.0).contains(t))
+        .unwrap_or(0.5);
+    x0 + t * h
 }
 
 /// The peak of |S| for one controller, from its grid minimum `grid_value`
@@ -415,7 +455,7 @@ pub fn refine_peak(
     let (lo, hi) = (fd.w[k.saturating_sub(1)], fd.w[(k + 1).min(n - 1)]);
     let f = |w: f64| return_difference2(plant, kp, ki, w);
     let fd2 = |w: f64| return_difference2_derivs(plant, kp, ki, w);
-    let newton = newton_min(fd2, parabola_start(fd, (kp, ki), k), lo, hi)
+    let newton = newton_min(fd2, hermite_start(fd, (kp, ki), k), lo, hi)
         .filter(|&(_, v)| v <= grid_value * (1.0 + 1e-9));
     let (mut w, mut v) = newton.unwrap_or_else(|| {
         let inside = if hi > lo {

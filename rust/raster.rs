@@ -144,6 +144,11 @@ impl Boundaries {
                 }
                 let x = -(b * y + c) / a;
                 let d = reach / a.abs();
+                if (x - d).is_nan() || (x + d).is_nan() {
+                    // Beyond doubles (a line all but along the rows).
+                    *row = None;
+                    continue;
+                }
                 list.push((x - d, x + d));
             }
         }
@@ -223,7 +228,8 @@ pub fn fill_row(
             next.next();
         }
         let limit = next.peek().map_or(f64::INFINITY, |c| c.0);
-        if kp[i] >= limit {
+        // (A NaN limit counts too.)
+        if kp[i].partial_cmp(&limit) != Some(std::cmp::Ordering::Less) {
             // Inside an interval a boundary may cross: count.
             out[i] = count(kp[i]);
             i += 1;

@@ -128,3 +128,12 @@ def test_random_second_order_plants(k, tau, zeta, delay, frac):
     gp, gi = np.meshgrid(kp, ki)
     mask = hinfpi.contains(plant, gp, gi, sigma=sigma).ravel()
     np.testing.assert_array_equal(mask, pointwise(plant, gp, gi, sigma=sigma))
+
+
+@pytest.mark.parametrize("sigma", [1e-310, 1e-300, 1e-12])
+def test_a_tiny_sigma_is_not_a_crash(sigma):
+    # The real-root line is then all but horizontal: its crossings of a row overflow.
+    plant = hinfpi.Plant([1.0], [1.0, 2.0, 1.0], 1.0)
+    gp, gi = grid(plant, 0.0)
+    mask = hinfpi.contains(plant, gp, gi, sigma=sigma).ravel()
+    np.testing.assert_array_equal(mask, pointwise(plant, gp, gi, sigma=sigma))
