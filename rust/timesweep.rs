@@ -1047,8 +1047,8 @@ impl Simulator<'_> {
 }
 
 /// The fastest closed-loop root that shapes the responses: the largest
-/// modulus among the roots whose residue in the reference or the load step
-/// exceeds RESIDUE (a mode below that cannot move a measure; a stiff plant
+/// modulus, times min(1, residue)^(1/6) (see ANGLE), among the roots whose
+/// residue in the reference or the load step exceeds RESIDUE (a mode below that cannot move a measure; a stiff plant
 /// pole's is tiny) and, with a delay, below 2·PADE_ORDER/delay, where the
 /// Padé model's roots are the loop's (beyond, the chain of delay roots
 /// carries little).
@@ -1065,7 +1065,7 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
     roots
         .iter()
         .filter(|z| z.norm() <= top && z.norm() > 0.0)
-        .filter(|&&z| {
+        .filter_map(|&z| {
             let (_, slope) = loop_.eval_with_derivative(z, kp, ki);
             let open = poly::eval(plant.num(), z) * (-plant.delay() * z).exp();
             let (load, reference) = if ki == 0.0 {
@@ -1075,9 +1075,9 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
                 let load = open / slope;
                 (load, load * (z * kp + ki) / z)
             };
-            load.norm() + reference.norm() > RESIDUE
+            let r = load.norm() + reference.norm();
+            (r > RESIDUE).then(|| z.norm() * r.min(1.0).powf(1.0 / 6.0))
         })
-        .map(|z| z.norm())
         .fold(0.0, f64::max)
 }
 
@@ -1117,12 +1117,19 @@ const MAX_LAG: usize = 1_000_000;
 
 /// Residues below this leave every measure alone (the band is 1e-2 wide).
 const RESIDUE: f64 = 1e-5;
-/// Radians of the fastest relevant root per step. With the delay the
-/// measured times then lie within about 1e-10 of a solve 200 times finer
-/// over the CSTR's stability region (the input and the segments are both
-/// sixth order); without one the discretisation is exact and the segments'
-/// error remains, about 1e-6 on the CSTR's rational part.
+/// Radians per step of the fastest relevant root, for a unit residue: a
+/// mode's interpolation error goes as residue·(|z|h)⁶, so `dominant_speed`
+/// weighs each root by residue^(1/6). Without a delay the discretisation is
+/// exact and the segments' error remains, about 1e-6 on the CSTR's rational
+/// part; 1.2 already moved a rise time by 2e-4 (the integrating plant of
+/// tests/test_timesweep.py).
 const ANGLE: f64 = 0.8;
+/// The same with a delay, where it also bounds the step against the loop
+/// band. The roots that set it are the chain of delay roots, which decay
+/// within a few delays: the measured times lie within about 2e-9 of a solve
+/// 60 times finer over the CSTR's stability region (1e-10 at 0.8, for twice
+/// the steps), and the delay loops of the tests agree to the same tolerances.
+const DELAY_ANGLE: f64 = 1.6;
 
 /// The smallest of m, ⌈2^{1/4}⌉-spaced, at least m: few distinct delay
 /// steps in a grid, so each thread computes few step maps.
@@ -1135,7 +1142,7 @@ fn quantised(m: f64) -> usize {
 ///
 /// Each stable controller is simulated over its own horizon (or the common
 /// one given) with a step that gives `timing.steps` steps over it and
-/// resolves its fastest relevant root (ANGLE radians per step); with a delay
+/// resolves its fastest relevant root (ANGLE, DELAY_ANGLE); with a delay
 /// the step divides the delay.
 pub fn time_sweep(
     prepared: &Prepared,
@@ -1223,14 +1230,19 @@ pub fn time_sweep(
             continue;
         }
         let mut h = span / steps as f64;
+        let angle = if plant.has_delay() {
+            DELAY_ANGLE
+        } else {
+            ANGLE
+        };
         if speed > 0.0 {
-            h = h.min(ANGLE / speed);
+            h = h.min(angle / speed);
         }
         if let Some(band) = &loop_band {
             // The chain of delay roots reaches up to where the loop gain
             // fades; with a long delay it decays as slowly as the dominant
             // roots, beyond the Padé model's reach.
-            h = h.min(ANGLE / band.of(kp[i], ki[i]));
+            h = h.min(angle / band.of(kp[i], ki[i]));
         }
         if plant.has_delay() {
             h = plant.delay() / quantised(plant.delay() / h).min(MAX_LAG) as f64;

@@ -33,7 +33,7 @@ MEASURES = (
 #: Default steps over each controller's horizon, at least: the plant's
 #: transition over a step is exact and the delayed input a quintic Hermite
 #: interpolant, and the step also resolves the fastest root that matters, so
-#: the measured times lie within about 1e-10 of a solve 200 times finer over
+#: the measured times lie within about 2e-9 of a solve 60 times finer over
 #: the CSTR's stability region.
 STEPS = 200
 
@@ -197,7 +197,8 @@ def time_sweep(
         Relative band of the settling and recovery times, in (0, 1).
     steps : int
         Steps over each horizon, at least; the step also resolves the
-        fastest closed-loop root with a residue that matters (0.8 rad per step)
+        fastest closed-loop root with a residue that matters (0.8 rad per step
+        for a unit residue, 1.6 with a delay, longer for smaller residues)
         and divides the delay.
     max_horizon : float, optional
         Bound the own horizons: a controller whose slowest mode is slower
