@@ -126,13 +126,6 @@ impl Quintic {
     }
 }
 
-/// Gauss–Legendre nodes and weights on [0, 1]: exact for quintics.
-const GAUSS: [(f64, f64); 3] = [
-    (0.112_701_665_379_258_3, 5.0 / 18.0),
-    (0.5, 8.0 / 18.0),
-    (0.887_298_334_620_741_7, 5.0 / 18.0),
-];
-
 impl Seg {
     /// Coefficients on the Hermite basis: values, h·slopes, h²·curvatures.
     fn basis(&self) -> [f64; 6] {
@@ -159,15 +152,16 @@ impl Seg {
     /// bracket of ROOT_WIDTH: regula falsi with the Illinois rule, which
     /// keeps the bracket and converges superlinearly on these smooth
     /// quintics (a handful of evaluations where bisection takes 30 to 55).
-    fn root(theta0: f64, theta1: f64, g: impl Fn(f64) -> f64) -> f64 {
+    fn root(theta0: f64, theta1: f64, width: f64, g: impl Fn(f64) -> f64) -> f64 {
         let (mut lo, mut hi) = (theta0, theta1);
         let (mut g_lo, mut g_hi) = (g(lo), g(hi));
         let positive = g_lo > 0.0;
         // Which end moved last: the other end's value is halved when it
         // stays twice running, so both ends close in.
         let mut last = 0i8;
+        let mut prev = f64::NAN;
         for _ in 0..ROOT_ITERATIONS {
-            if hi - lo <= ROOT_WIDTH {
+            if hi - lo <= width {
                 break;
             }
             let secant = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
@@ -177,6 +171,12 @@ impl Seg {
             } else {
                 0.5 * (lo + hi)
             };
+            // The estimates converge superlinearly while the far end of the
+            // bracket may lag: two within `width` are the root.
+            if (mid - prev).abs() <= width {
+                return mid;
+            }
+            prev = mid;
             let v = g(mid);
             if v == 0.0 {
                 return mid;
@@ -202,20 +202,20 @@ impl Seg {
     /// sign at θ0, the other at the end).
     fn crossing(&self, theta0: f64, g: impl Fn(f64) -> f64) -> f64 {
         let q = self.quintic();
-        self.t0 + Seg::root(theta0, 1.0, |t| g(q.at(t))) * self.h
+        self.t0 + Seg::root(theta0, 1.0, ROOT_WIDTH, |t| g(q.at(t))) * self.h
     }
 
-    /// Where `f` changes sign inside (0, 1), on four subintervals: a step
-    /// resolves the relevant modes, so it holds one extremum or crossing,
-    /// seldom two.
-    fn sign_changes(f: impl Fn(f64) -> f64) -> impl Iterator<Item = f64> {
+    /// Where `f` changes sign inside (0, 1), on four subintervals, each to
+    /// `width`: a step resolves the relevant modes, so it holds one extremum
+    /// or crossing, seldom two.
+    fn sign_changes(width: f64, f: impl Fn(f64) -> f64) -> impl Iterator<Item = f64> {
         let mut out = [f64::NAN; 4];
         let mut prev = (0.0, f(0.0));
         for (k, slot) in out.iter_mut().enumerate() {
             let t = (k + 1) as f64 / 4.0;
             let v = f(t);
             if (prev.1 > 0.0) != (v > 0.0) && prev.1 != 0.0 {
-                *slot = Seg::root(prev.0, t, &f);
+                *slot = Seg::root(prev.0, t, width, &f);
             }
             prev = (t, v);
         }
@@ -251,7 +251,7 @@ impl Seg {
             (1.0, self.y1)
         };
         let q = self.quintic();
-        Seg::sign_changes(|t| q.slope(t))
+        Seg::sign_changes(ROOT_WIDTH, |t| q.slope(t))
             .map(|t| (t, q.at(t)))
             .fold(ends, |best, c| if c.1 > best.1 { c } else { best })
     }
@@ -269,27 +269,34 @@ impl Seg {
     }
 
     /// ∫|y| over the step, exact for the quintic: the closed form without a
-    /// sign change at the ends, else Gauss–Legendre on each signed piece.
+    /// sign change at the ends, else the antiderivative between the sign
+    /// changes. A cut off by δ moves the integral by about |y'|δ², so the
+    /// cuts need only CUT_WIDTH.
     fn abs_integral(&self) -> f64 {
         if self.y0 * self.y1 > 0.0 {
             let [p0, m0, a0, a1, m1, p1] = self.basis();
             let i = (p0 + p1) * 0.5 + (m0 - m1) * 0.1 + (a0 + a1) * (1.0 / 120.0);
             return (self.h * i).abs();
         }
-        let mut cuts = vec![0.0];
         let q = self.quintic();
-        cuts.extend(Seg::sign_changes(|t| q.at(t)));
-        cuts.push(1.0);
-        cuts.windows(2)
-            .map(|w| {
-                let len = w[1] - w[0];
-                let i: f64 = GAUSS.iter().map(|(x, wt)| wt * q.at(w[0] + x * len)).sum();
-                (i * len).abs()
-            })
-            .sum::<f64>()
-            * self.h
+        // ∫_0^θ of the quintic, by Horner on θ·Σ c_k θ^k/(k+1).
+        let primitive = |t: f64| {
+            t * (0..6)
+                .rev()
+                .fold(0.0, |acc, k| acc * t + q.0[k] / (k + 1) as f64)
+        };
+        let (mut total, mut from) = (0.0, 0.0);
+        for cut in Seg::sign_changes(CUT_WIDTH, |t| q.at(t)).chain([1.0]) {
+            let at = primitive(cut);
+            total += (at - from).abs();
+            from = at;
+        }
+        total * self.h
     }
 }
+
+/// Width in θ a cut of ∫|y| at a sign change is found to (see `abs_integral`).
+const CUT_WIDTH: f64 = 1e-8;
 
 /// One sample of a signal: its value, and its first and second derivatives
 /// just after and just before the sample time (they differ at a kink).
@@ -452,36 +459,36 @@ impl Tracker {
         if k0 == 0 {
             self.out_at_end = (pts[0].y - fin).abs() > lim;
         }
-        let last_out = (1..n)
-            .rev()
-            .find(|&j| (pts[j].y - fin).abs() > lim)
-            .or(self.out_at_end.then_some(0));
-        // After the last sample out, both ends of a step are in the band: a
-        // peak between them may not be. The latest such peak, else the step
-        // back into the band, is the last exit.
-        let between = (last_out.map_or(1, |j| j + 2)..n).rev().find_map(|k| {
+        // One pass over the steps; the last exit is the latest event. A step
+        // from a sample out to one in is an exit; after the last sample out
+        // both ends of a step are in the band, but a peak between them may
+        // not be: the latest such peak is the exit.
+        let mut out = self.out_at_end;
+        for k in 1..n {
             let s = seg(k);
             let dev = s.shifted(fin);
-            // Most extrema in the band are far inside it.
-            if s.d0 * s.d1 >= 0.0 || dev.bound() * (1.0 + 1e-12) <= lim {
-                return None;
+            let now_out = (pts[k].y - fin).abs() > lim;
+            if out && !now_out {
+                self.out_seg = Some((s, 0.0));
+            } else if !out
+                && !now_out
+                && s.d0 * s.d1 < 0.0
+                // Most extrema in the band are far inside it.
+                && dev.bound() * (1.0 + 1e-12) > lim
+            {
+                let (theta, v) = if s.d0 > 0.0 {
+                    dev.argmax()
+                } else {
+                    dev.negated().argmax()
+                };
+                if v > lim {
+                    self.out_seg = Some((s, theta));
+                }
             }
-            let (theta, v) = if s.d0 > 0.0 {
-                dev.argmax()
-            } else {
-                dev.negated().argmax()
-            };
-            (v > lim).then_some((s, theta))
-        });
-        match (between, last_out) {
-            (Some(exit), _) => self.out_seg = Some(exit),
-            (None, Some(j)) if j + 1 < n => self.out_seg = Some((seg(j + 1), 0.0)),
-            _ => {}
+            out = now_out;
+            self.abs_err += dev.abs_integral();
         }
-        self.out_at_end = last_out == Some(n - 1);
-        for k in 1..n {
-            self.abs_err += seg(k).shifted(fin).abs_integral();
-        }
+        self.out_at_end = out;
         if let Some(lv) = self.levels {
             for k in 1..n {
                 if !self.rise[1].is_nan() {
@@ -1277,12 +1284,11 @@ pub fn time_sweep(
     let mut rest = &work[..];
     while let Some(&(_, h, _)) = rest.first() {
         let lanes = plant.has_delay() && plant.delay() / h < LANE_LAG as f64;
-        let mut len = rest.iter().take_while(|w| w.1 == h).count();
-        if lanes && len >= LANES {
-            len = LANES;
+        let len = if lanes && rest.len() >= LANES && rest[LANES - 1].1 == h {
+            LANES
         } else {
-            len = 1;
-        }
+            1
+        };
         let (job, tail) = rest.split_at(len);
         jobs.push(job);
         rest = tail;
