@@ -464,10 +464,10 @@ impl Tracker {
         // both ends of a step are in the band, but a peak between them may
         // not be: the latest such peak is the exit.
         let mut out = self.out_at_end;
-        for k in 1..n {
+        for (k, p) in pts.iter().enumerate().skip(1) {
             let s = seg(k);
             let dev = s.shifted(fin);
-            let now_out = (pts[k].y - fin).abs() > lim;
+            let now_out = (p.y - fin).abs() > lim;
             if out && !now_out {
                 self.out_seg = Some((s, 0.0));
             } else if !out
