@@ -12,7 +12,9 @@ On the CSTR with the exact delay, over a 400 s horizon, reference and load steps
 
 Ratios are controllers per second against controllers per second. Each
 method's settling time is compared with a fine solve (time_sweep, 20000 steps)
-on a few controllers, so speed is not bought with accuracy. Beside the fixed
+on a few controllers, so speed is not bought with accuracy (those settling
+within one of our steps of the horizon's end are left out: the runs end up to
+a step apart). Beside the fixed
 comparison, the numpy RK4 runs again with its step refined --refine times
 (delay/(16·refine)): its rate and error there, and the ratio at that setting,
 where time_sweep is still the more accurate. --big N also runs an N x N sweep
@@ -177,8 +179,13 @@ def main() -> None:
 
     # Accuracy against a fine solve on the controllers python-control ran.
     fine = measure_pairs(plant, sp[pick], si[pick], t=HORIZON, steps=20000)["settling_time"]
-    mine = measure_pairs(plant, sp[pick], si[pick], t=HORIZON)["settling_time"]
-    finite = np.isfinite(fine)
+    ours = measure_pairs(plant, sp[pick], si[pick], t=HORIZON)
+    mine = ours["settling_time"]
+    # Each run ends at the first sample at or past t = 400, up to a step later
+    # (the fine one 0.02 s, ours up to a step): a response still leaving the
+    # band in between has two right answers. Those controllers are left out,
+    # for every method alike, and counted.
+    finite = np.isfinite(fine) & (fine < HORIZON - ours["step"])
 
     def err(x):
         return float(np.max(np.abs(x[finite] - fine[finite]) / fine[finite]))
@@ -193,6 +200,7 @@ def main() -> None:
         "numpy_rk4_controllers_per_s": round(numpy_rate),
         "ratio_vs_control": round(ours_rate / control_rate),
         "ratio_vs_numpy_rk4": round(ours_rate / numpy_rate, 1),
+        "settling_compared": f"{int(finite.sum())} of {len(pick)}",
         "settling_rel_error": {
             "time_sweep": err(mine),
             "control_pade10": err(ctrl[:, 0]),
