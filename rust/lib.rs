@@ -88,17 +88,7 @@ where
 /// D-decomposition, row by row (`raster`).
 pub fn contains(plant: &Prepared, region: DRegion, kp: &[f64], ki: &[f64]) -> Result<Vec<bool>> {
     let m = Membership::new(plant, region)?;
-    if kp.len() == ki.len() && kp.len() >= PARALLEL_THRESHOLD && m.costly() {
-        check_finite(kp, ki)?;
-        if let Some(b) = raster::window_of(kp, ki)
-            .map(|w| raster::Boundaries::new(plant, region, w))
-            .transpose()?
-            .flatten()
-        {
-            return Ok(raster::pairs(&b, kp, ki, |p, i, ws| m.contains(p, i, ws)));
-        }
-    }
-    map_pairs(kp, ki, |p, i, ws| m.contains(p, i, ws))
+    raster::settle(plant, &m, kp, ki, |p, i, ws| m.contains(p, i, ws))
 }
 
 /// Spectral abscissa max Re s of the closed loop at each (kp, ki).

@@ -10,7 +10,10 @@
 //! counted point by point).
 use crate::error::Result;
 use crate::prepared::Prepared;
-use crate::region::{crb_extent, crb_point, rrb_line, sample_crb, DRegion, Edge, Window};
+use crate::region::{
+    crb_extent, crb_point, rrb_line, sample_crb, DRegion, Edge, Membership, Window,
+};
+use crate::roots::Workspace;
 use rayon::prelude::*;
 
 /// Sampling of the complex-root boundary, as a fraction of the window's
@@ -273,13 +276,36 @@ pub fn window_of(kp: &[f64], ki: &[f64]) -> Option<Window> {
     Some(Window { kp: x, ki: y })
 }
 
+/// `count` (the verdict of `m`'s D-region, or one that changes only across
+/// its boundaries) at every pair: from the cells, row by row, for many
+/// pairs of a loop whose count is costly; at every point otherwise.
+pub fn settle(
+    plant: &Prepared,
+    m: &Membership,
+    kp: &[f64],
+    ki: &[f64],
+    count: impl Fn(f64, f64, &mut Workspace) -> bool + Sync,
+) -> Result<Vec<bool>> {
+    if kp.len() == ki.len() && kp.len() >= crate::PARALLEL_THRESHOLD && m.costly() {
+        crate::check_finite(kp, ki)?;
+        if let Some(b) = window_of(kp, ki)
+            .map(|w| Boundaries::new(plant, m.region(), w))
+            .transpose()?
+            .flatten()
+        {
+            return Ok(pairs(&b, kp, ki, count));
+        }
+    }
+    crate::map_pairs(kp, ki, count)
+}
+
 /// `count` at every pair (kp[i], ki[i]), settled row by row from `b`: the
 /// pairs are sorted into rows of equal ki, in any order they come.
 pub fn pairs(
     b: &Boundaries,
     kp: &[f64],
     ki: &[f64],
-    count: impl Fn(f64, f64, &mut crate::roots::Workspace) -> bool + Sync,
+    count: impl Fn(f64, f64, &mut Workspace) -> bool + Sync,
 ) -> Vec<bool> {
     let mut order: Vec<usize> = (0..kp.len()).collect();
     order.sort_unstable_by(|&i, &j| ki[i].total_cmp(&ki[j]).then(kp[i].total_cmp(&kp[j])));
@@ -304,7 +330,7 @@ pub fn pairs(
     pieces
         .into_par_iter()
         .with_min_len(crate::min_len(kp.len()))
-        .for_each_init(crate::roots::Workspace::default, |ws, (r, s, row)| {
+        .for_each_init(Workspace::default, |ws, (r, s, row)| {
             let y = row_ki[r];
             let xs = &sorted_kp[s..s + row.len()];
             fill_row(xs, crossings[r].as_deref(), |x| count(x, y, ws), row);
@@ -320,8 +346,6 @@ pub fn pairs(
 mod tests {
     use super::*;
     use crate::plant::Plant;
-    use crate::region::Membership;
-    use crate::roots::Workspace;
 
     /// The raster against a count at every point, on grids and shuffled pairs.
     fn agrees(plant: Plant, region: DRegion, window: Window, n: usize) {

@@ -136,6 +136,14 @@ impl<'a> Stability<'a> {
         }
     }
 
+    /// `holds` at every pair (kp[i], ki[i]); many pairs of a delay loop are
+    /// settled by the cells of the stability region (`raster`).
+    pub(crate) fn mask(&self, plant: &Prepared, kp: &[f64], ki: &[f64]) -> Result<Vec<bool>> {
+        raster::settle(plant, &self.pi, kp, ki, |p, i, ws| {
+            self.holds(p, i, f64::NAN, ws)
+        })
+    }
+
     /// `abscissa`: the PI loop's certified abscissa if known (else NaN).
     pub(crate) fn holds(&self, kp: f64, ki: f64, abscissa: f64, ws: &mut Workspace) -> bool {
         if ki == 0.0 {
@@ -263,7 +271,7 @@ pub fn sensitivity_peak(
 ) -> Result<(Vec<f64>, Vec<f64>)> {
     let peaks = Peaks::new(plant, w, w1)?;
     let stab = Stability::new(plant)?;
-    let stable = crate::map_pairs(kp, ki, |p, i, ws| stab.holds(p, i, f64::NAN, ws))?;
+    let stable = stab.mask(plant, kp, ki)?;
     let (mut j, mut w_peak) = (vec![0.0; kp.len()], vec![0.0; kp.len()]);
     let n = TILE * 4;
     j.par_chunks_mut(n)

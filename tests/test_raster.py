@@ -137,3 +137,15 @@ def test_a_tiny_sigma_is_not_a_crash(sigma):
     gp, gi = grid(plant, 0.0)
     mask = hinfpi.contains(plant, gp, gi, sigma=sigma).ravel()
     np.testing.assert_array_equal(mask, pointwise(plant, gp, gi, sigma=sigma))
+
+
+def test_time_sweep_stability_equals_the_counts():
+    # time_sweep judges many controllers' stability by the same cells.
+    plant = DELAYED["cstr"]
+    gp, gi = grid(plant, 0.0, pad=0.2)
+    kp = np.linspace(gp[0, 0], gp[0, -1], 70)  # 4900 controllers: above the threshold
+    ki = np.linspace(gi[0, 0], gi[-1, 0], 70)
+    ts = hinfpi.time_sweep(plant, kp, ki, t=60.0)
+    gp, gi = np.meshgrid(kp, ki)
+    np.testing.assert_array_equal(ts.stable.ravel(), pointwise(plant, gp, gi))
+    assert 0.2 < ts.stable.mean() < 0.9
