@@ -76,6 +76,12 @@ pub trait Controllers {
     fn at(&self, fd: &FrequencyData, k: usize) -> Self::Frequency;
     fn param(&self, i: usize) -> Self::Param;
     fn value<const FMA: bool>(f: Self::Frequency, p: Self::Param) -> f64;
+    /// Lower bounds of `value`, block by block of `BLOCK` frequencies, over
+    /// every controller of `group`; false when the form gives none. Blocks
+    /// that cannot lower any minimum of the group are then skipped.
+    fn block_bounds(&self, _group: &[Self::Param], _out: &mut [f64]) -> bool {
+        false
+    }
 }
 
 /// Arbitrary (kp, ki) pairs: the affine form.
@@ -108,14 +114,15 @@ impl Controllers for Pairs<'_> {
 
 /// Per-frequency coefficients of one grid row (one ki): with
 /// u = 1 + ki·G/(jω), |1 + L|² = (a·kp + b)·kp + c, a = |G|²,
-/// b = 2 Re(u·conj G), c = |u|².
+/// b = 2 Re(u·conj G), c = |u|²; and each parabola's vertex -b/2a.
 pub struct RowCoeffs {
     abc: Vec<[f64; 3]>,
+    vertex: Vec<f64>,
 }
 
 impl RowCoeffs {
     pub fn new(fd: &FrequencyData, ki: f64) -> Self {
-        let abc = (0..fd.len())
+        let abc: Vec<[f64; 3]> = (0..fd.len())
             .map(|k| {
                 let (ur, ui) = (1.0 + ki * fd.re_i[k], ki * fd.im_i[k]);
                 [
@@ -125,7 +132,12 @@ impl RowCoeffs {
                 ]
             })
             .collect();
-        RowCoeffs { abc }
+        // a = 0 means G = 0, so b = 0 and the value is c at every kp.
+        let vertex = abc
+            .iter()
+            .map(|&[a, b, _]| if a > 0.0 { -0.5 * b / a } else { 0.0 })
+            .collect();
+        RowCoeffs { abc, vertex }
     }
 }
 
@@ -153,6 +165,40 @@ impl Controllers for Row<'_> {
     fn value<const FMA: bool>([a, b, c]: [f64; 3], x: f64) -> f64 {
         madd::<FMA>(madd::<FMA>(a, x, b), x, c)
     }
+    /// Each parabola in kp is convex (a >= 0): its least value over the
+    /// group's kp range is at its vertex clamped to the range. Less 1e-12 of
+    /// the terms' size, far above the rounding of either evaluation.
+    #[inline(always)]
+    fn block_bounds(&self, group: &[f64], out: &mut [f64]) -> bool {
+        let (lo, hi) = group
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+                (l.min(x), h.max(x))
+            });
+        let size = lo.abs().max(hi.abs());
+        let (abc, vertex) = (&self.coeffs.abc, &self.coeffs.vertex);
+        for (blk, o) in out.iter_mut().enumerate() {
+            let ks = blk * BLOCK..((blk + 1) * BLOCK).min(abc.len());
+            let mut acc = [f64::INFINITY; 8];
+            for (n, (&[a, b, c], &v)) in abc[ks.clone()].iter().zip(&vertex[ks]).enumerate() {
+                let x = if v < lo {
+                    lo
+                } else if v > hi {
+                    hi
+                } else {
+                    v
+                };
+                let bound = (a * x + b) * x + c - 1e-12 * ((a * size + b.abs()) * size + c);
+                let slot = &mut acc[n % 8];
+                *slot = if bound < *slot { bound } else { *slot };
+            }
+            *o = acc
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, |m, x| if x < m { x } else { m });
+        }
+        true
+    }
 }
 
 /// Controllers of a group, kept in registers while the frequencies stream
@@ -168,12 +214,29 @@ fn tile_body<const FMA: bool, L: Controllers>(
 ) {
     let n = l.len().min(m.len()).min(at.len()).min(TILE);
     let nf = fd.len();
+    let mut bounds = vec![0.0; nf.div_ceil(BLOCK)];
+    // Blocks in the order they are tried: (lower bound, first frequency).
+    let mut order: Vec<(f64, usize)> = Vec::with_capacity(bounds.len());
     for g in (0..n).step_by(GROUP) {
         let size = GROUP.min(n - g);
         // A short group repeats its last controller (and drops the copies).
         let p: [L::Param; GROUP] = std::array::from_fn(|i| l.param(g + i.min(size - 1)));
+        order.clear();
+        if l.block_bounds(&p[..size], &mut bounds) {
+            order.extend(bounds.iter().enumerate().map(|(b, &v)| (v, b * BLOCK)));
+            // Lowest bound first: the block holding the minimum usually
+            // comes first, and most others are then skipped.
+            order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        } else {
+            order.extend((0..bounds.len()).map(|b| (f64::NEG_INFINITY, b * BLOCK)));
+        }
         let (mut gm, mut gat) = ([f64::INFINITY; GROUP], [0usize; GROUP]);
-        for start in (0..nf).step_by(BLOCK) {
+        let mut worst = f64::INFINITY;
+        for &(bound, start) in &order {
+            if bound > worst {
+                // No controller of the group can go lower here, or later.
+                break;
+            }
             let mut bm = [f64::INFINITY; GROUP];
             for k in start..(start + BLOCK).min(nf) {
                 let f = l.at(fd, k);
@@ -183,10 +246,12 @@ fn tile_body<const FMA: bool, L: Controllers>(
                 }
             }
             for i in 0..GROUP {
-                if bm[i] < gm[i] {
+                // Ties go to the earlier block, as in a scan in order.
+                if bm[i] < gm[i] || (bm[i] == gm[i] && start < gat[i]) {
                     (gm[i], gat[i]) = (bm[i], start);
                 }
             }
+            worst = gm[..size].iter().copied().fold(f64::NEG_INFINITY, f64::max);
         }
         for i in 0..size {
             // The frequency within the winning block.

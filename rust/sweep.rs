@@ -155,12 +155,11 @@ impl<'a> Stability<'a> {
 }
 
 /// The crossings of each grid row by the boundaries of `m`'s D-region
-/// (`raster`), when counting at every point is costly and the grid large;
-/// None: count every point.
+/// (`raster`), when the grid is large (even a Routh test at every point
+/// costs more than one per run); None: count every point.
 fn grid_rows(plant: &Prepared, m: &Membership, kp: &[f64], ki: &[f64]) -> Result<GridRows> {
     let sorted = |v: &[f64]| v.windows(2).all(|p| p[0] < p[1]);
-    if !m.costly() || kp.len() * ki.len() < crate::PARALLEL_THRESHOLD || !sorted(kp) || !sorted(ki)
-    {
+    if kp.len() * ki.len() < crate::PARALLEL_THRESHOLD || !sorted(kp) || !sorted(ki) {
         return Ok(None);
     }
     let Some(window) = raster::window_of(kp, ki) else {

@@ -149,3 +149,20 @@ def test_time_sweep_stability_equals_the_counts():
     gp, gi = np.meshgrid(kp, ki)
     np.testing.assert_array_equal(ts.stable.ravel(), pointwise(plant, gp, gi))
     assert 0.2 < ts.stable.mean() < 0.9
+
+
+@pytest.mark.parametrize("name", sorted(RATIONAL))
+@pytest.mark.parametrize("sigma", [0.0, 0.1])
+def test_rational_sweep_masks_equal_routh(name, sigma):
+    # Large grids of rational loops are settled by the cells too; Routh at every
+    # point (and numpy's roots, away from the line) is the reference.
+    plant = RATIONAL[name]
+    gp, gi = grid(plant, sigma)
+    s = hinfpi.sweep(plant, gp[0], gi[:, 0], sigma=sigma)
+    np.testing.assert_array_equal(s.admissible.ravel(), pointwise(plant, gp, gi, sigma=sigma))
+    np.testing.assert_array_equal(np.isfinite(s.J).ravel(), pointwise(plant, gp, gi))
+    pick = np.random.default_rng(4).choice(gp.size, 300, replace=False)
+    pts = zip(gp.flat[pick], gi.flat[pick], strict=True)
+    a = np.array([numpy_roots(plant, p, i).real.max() for p, i in pts])
+    clear = np.abs(a + sigma) > 1e-6
+    np.testing.assert_array_equal(s.admissible.flat[pick][clear], (a < -sigma)[clear])

@@ -200,13 +200,16 @@ def grid_maps(
         j, wp, _, ok = p._core.sweep((g, w1), (sigma, zeta), kp, ki, False)
         maps.append([x.reshape(shape) for x in (j, wp, ok)])
         grids.append(g)
+    if not isinstance(plant, Family):
+        j, w_peak, ok = maps[0]
+        return j, w_peak, ok, np.zeros(shape, dtype=np.intp), grids[0]
     j = np.stack([m[0] for m in maps])
     member = np.argmax(j, axis=0)
     pick = member[None]
     worst_j = np.take_along_axis(j, pick, 0)[0]
     w_peak = np.take_along_axis(np.stack([m[1] for m in maps]), pick, 0)[0]
     ok = np.logical_and.reduce([m[2] for m in maps])
-    return worst_j, w_peak, ok, member, tuple(grids) if isinstance(plant, Family) else grids[0]
+    return worst_j, w_peak, ok, member, tuple(grids)
 
 
 def grid_j(
