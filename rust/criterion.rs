@@ -580,6 +580,52 @@ mod tests {
     }
 
     #[test]
+    fn skipped_blocks_change_nothing() {
+        // The row kernel, which skips blocks by their bounds, against a scan
+        // of every frequency with the same arithmetic: the same minimum, bit
+        // for bit, at the same (first) index.
+        let plants = [
+            Plant::new(&[1.308], &[84.347, 19.756, 1.0], 4.896).unwrap(),
+            Plant::new(&[4.0], &[1.0, 1.04, 4.04, 4.0], 0.0).unwrap(),
+            Plant::new(&[1.0], &[1.0, -1.0], 0.3).unwrap(),
+        ];
+        let w: Vec<f64> = (0..777).map(|k| 1e-3 * 1.013f64.powi(k)).collect();
+        for p in &plants {
+            let fd = FrequencyData::new(p, &w);
+            for (ki, span) in [(0.0, 3.0), (0.05, 0.3), (0.5, 10.0), (-0.2, 1.0)] {
+                let kp: Vec<f64> = (0..TILE)
+                    .map(|i| -0.5 * span + span * i as f64 / TILE as f64)
+                    .collect();
+                let row = RowCoeffs::new(&fd, ki);
+                let l = Row {
+                    kp: &kp,
+                    coeffs: &row,
+                };
+                let (mut m, mut at) = (vec![0.0; TILE], vec![0u64; TILE]);
+                grid_minimum(&fd, &l, &mut m, &mut at);
+                let fma = cfg!(target_arch = "x86_64") && std::is_x86_feature_detected!("fma");
+                for i in 0..TILE {
+                    let value = |k: usize| {
+                        if fma {
+                            Row::value::<true>(l.at(&fd, k), kp[i])
+                        } else {
+                            Row::value::<false>(l.at(&fd, k), kp[i])
+                        }
+                    };
+                    let (mut best, mut v) = (0, f64::INFINITY);
+                    for k in 0..w.len() {
+                        if value(k) < v {
+                            (best, v) = (k, value(k));
+                        }
+                    }
+                    assert_eq!(m[i].to_bits(), v.to_bits(), "{ki} {}", kp[i]);
+                    assert_eq!(at[i] as usize, best, "{ki} {}", kp[i]);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn kernel_matches_direct_evaluation() {
         let p = Plant::new(&[1.308], &[84.347, 19.756, 1.0], 4.896).unwrap();
         let w: Vec<f64> = (1..=500).map(|k| 1e-3 * 1.015f64.powi(k)).collect();
