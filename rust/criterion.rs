@@ -114,10 +114,42 @@ impl Controllers for Pairs<'_> {
 
 /// Per-frequency coefficients of one grid row (one ki): with
 /// u = 1 + ki·G/(jω), |1 + L|² = (a·kp + b)·kp + c, a = |G|²,
-/// b = 2 Re(u·conj G), c = |u|²; and each parabola's vertex -b/2a.
+/// b = 2 Re(u·conj G), c = |u|²; and per block of frequencies the ranges
+/// of a, b and c that bound the block's values (`Block`).
 pub struct RowCoeffs {
     abc: Vec<[f64; 3]>,
-    vertex: Vec<f64>,
+    blocks: Vec<Block>,
+}
+
+/// The least and greatest a, b, c over one block of frequencies.
+#[derive(Clone, Copy)]
+struct Block {
+    a: (f64, f64),
+    b: (f64, f64),
+    c: (f64, f64),
+}
+
+impl Block {
+    /// A lower bound of every value of the block at kp in [lo, hi]:
+    /// a·x² + b·x + c >= a_min·x² + min(b_min·x, b_max·x) + c_min (a, x² and
+    /// c >= 0), whose least value on [lo, hi] is that of one of the two
+    /// convex parabolas, at its vertex clamped to the range; less 1e-12 of
+    /// the terms' size, far above the rounding of either evaluation.
+    #[inline(always)]
+    fn bound(&self, lo: f64, hi: f64) -> f64 {
+        let (a, c) = (self.a.0, self.c.0);
+        let least = |b: f64| {
+            let v = if a > 0.0 { -0.5 * b / a } else { f64::NAN };
+            [lo, hi, v.clamp(lo, hi)]
+                .into_iter()
+                .filter(|x| !x.is_nan())
+                .map(|x| (a * x + b) * x + c)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let size = lo.abs().max(hi.abs());
+        let terms = (self.a.1 * size + self.b.0.abs().max(self.b.1.abs())) * size + self.c.1;
+        least(self.b.0).min(least(self.b.1)) - 1e-12 * terms
+    }
 }
 
 impl RowCoeffs {
@@ -132,12 +164,25 @@ impl RowCoeffs {
                 ]
             })
             .collect();
-        // a = 0 means G = 0, so b = 0 and the value is c at every kp.
-        let vertex = abc
-            .iter()
-            .map(|&[a, b, _]| if a > 0.0 { -0.5 * b / a } else { 0.0 })
+        let range = |v: &mut (f64, f64), x: f64| *v = (v.0.min(x), v.1.max(x));
+        let blocks = abc
+            .chunks(BLOCK)
+            .map(|chunk| {
+                let empty = (f64::INFINITY, f64::NEG_INFINITY);
+                let mut blk = Block {
+                    a: empty,
+                    b: empty,
+                    c: empty,
+                };
+                for &[a, b, c] in chunk {
+                    range(&mut blk.a, a);
+                    range(&mut blk.b, b);
+                    range(&mut blk.c, c);
+                }
+                blk
+            })
             .collect();
-        RowCoeffs { abc, vertex }
+        RowCoeffs { abc, blocks }
     }
 }
 
@@ -165,9 +210,6 @@ impl Controllers for Row<'_> {
     fn value<const FMA: bool>([a, b, c]: [f64; 3], x: f64) -> f64 {
         madd::<FMA>(madd::<FMA>(a, x, b), x, c)
     }
-    /// Each parabola in kp is convex (a >= 0): its least value over the
-    /// group's kp range is at its vertex clamped to the range. Less 1e-12 of
-    /// the terms' size, far above the rounding of either evaluation.
     #[inline(always)]
     fn block_bounds(&self, group: &[f64], out: &mut [f64]) -> bool {
         let (lo, hi) = group
@@ -175,27 +217,8 @@ impl Controllers for Row<'_> {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
                 (l.min(x), h.max(x))
             });
-        let size = lo.abs().max(hi.abs());
-        let (abc, vertex) = (&self.coeffs.abc, &self.coeffs.vertex);
-        for (blk, o) in out.iter_mut().enumerate() {
-            let ks = blk * BLOCK..((blk + 1) * BLOCK).min(abc.len());
-            let mut acc = [f64::INFINITY; 8];
-            for (n, (&[a, b, c], &v)) in abc[ks.clone()].iter().zip(&vertex[ks]).enumerate() {
-                let x = if v < lo {
-                    lo
-                } else if v > hi {
-                    hi
-                } else {
-                    v
-                };
-                let bound = (a * x + b) * x + c - 1e-12 * ((a * size + b.abs()) * size + c);
-                let slot = &mut acc[n % 8];
-                *slot = if bound < *slot { bound } else { *slot };
-            }
-            *o = acc
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, |m, x| if x < m { x } else { m });
+        for (o, blk) in out.iter_mut().zip(&self.coeffs.blocks) {
+            *o = blk.bound(lo, hi);
         }
         true
     }
