@@ -208,6 +208,44 @@ pub fn crb_extent(plant: &Plant, edge: Edge, window: &Window) -> Option<f64> {
     Some(t)
 }
 
+/// Parameters on `edge` around each pole and zero of the plant: X = -s/G
+/// swings through 0 or infinity within a distance δ of t where a pole or
+/// zero lies δ off the edge, a swing that samples further apart would step
+/// over (their chord can be short). Geometric in δ: δ/4, δ/2, …, up to the
+/// root's own t.
+fn near_roots(plant: &Plant, edge: Edge) -> impl Iterator<Item = f64> {
+    let mut roots = Vec::new();
+    let mut r = Vec::new();
+    for p in [plant.num(), plant.den()] {
+        poly::roots(p, &mut r, false);
+        roots.extend(r.iter().copied());
+    }
+    // (t along the edge, distance off it) of each root.
+    let along = move |z: C| match edge {
+        Edge::Line { sigma } => (z.im.abs(), (z.re + sigma).abs()),
+        Edge::Ray { zeta } => {
+            let d = C::new(-zeta, (1.0 - zeta * zeta).sqrt());
+            let w = C::new(z.re, z.im.abs()) * d.conj();
+            (w.re, w.im.abs())
+        }
+    };
+    roots.into_iter().flat_map(move |z| {
+        let (t, off) = along(z);
+        let off = off.max(1e-15 * t);
+        let steps = (0..)
+            .map(move |k| 0.25 * off * 2f64.powi(k))
+            .take_while(move |&d| d < t);
+        let seeds: Vec<f64> = if t > 0.0 && t.is_finite() {
+            std::iter::once(t)
+                .chain(steps.flat_map(move |d| [t - d, t + d]))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        seeds
+    })
+}
+
 /// Samples the complex-root boundary on `edge` for t in [t0, t1], refining
 /// until consecutive points near the window are closer than `tol` (as a
 /// fraction of the window's spans). Returns (t, kp, ki) in order of t.
@@ -248,6 +286,7 @@ pub fn sample_crb(
         let n = ((t1 - t0) * plant.delay() / (std::f64::consts::PI / 16.0)).ceil() as usize;
         ts.extend((1..n.min(200_000)).map(|k| t0 + (t1 - t0) * k as f64 / n as f64));
     }
+    ts.extend(near_roots(plant, edge).filter(|&t| t > t0 && t < t1));
     ts.sort_by(f64::total_cmp);
     ts.dedup();
     let far = |p: &[f64; 3], q: &[f64; 3]| {

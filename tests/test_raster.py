@@ -166,3 +166,33 @@ def test_rational_sweep_masks_equal_routh(name, sigma):
     a = np.array([numpy_roots(plant, p, i).real.max() for p, i in pts])
     clear = np.abs(a + sigma) > 1e-6
     np.testing.assert_array_equal(s.admissible.flat[pick][clear], (a < -sigma)[clear])
+
+
+def _near_edge(eps, zeta=None, delay=0.0):
+    """A lightly damped zero pair eps inside the D-region's edge at |s| = 1, and a pole
+    pair 2 eps from it: X = -s/G swings through infinity and back within ~eps of t = 1,
+    between any two samples of an even grid (hostile finding)."""
+    if zeta is None:
+        edge, inward = 1j, -1.0
+    else:
+        edge = -zeta + 1j * np.sqrt(1 - zeta**2)
+        inward = edge * 1j
+    zero = edge + eps * inward
+    pole = edge + (eps + 2 * eps * np.exp(1.833j)) * inward
+    num = np.poly([zero, np.conj(zero)]).real
+    den = np.polymul(np.poly([pole, np.conj(pole)]).real, [1, 2, 1])
+    return hinfpi.Plant(num, den, delay)
+
+
+@pytest.mark.parametrize(
+    "eps,zeta,delay", [(1e-6, None, 0.1), (1e-8, 0.3, 0.0), (1e-9, None, 0.0), (1e-4, None, 1.0)]
+)
+def test_a_boundary_swing_between_samples_is_seen(eps, zeta, delay):
+    plant = _near_edge(eps, zeta, delay)
+    w = hinfpi.region(plant, zeta=zeta).window
+    c, h = ((w[0] + w[1]) / 2, (w[2] + w[3]) / 2), (w[1] - w[0], w[3] - w[2])
+    kp = np.linspace(c[0] - h[0], c[0] + h[0], 150)
+    ki = np.linspace(c[1] - h[1], c[1] + h[1], 150)
+    gp, gi = np.meshgrid(kp, ki)
+    mask = hinfpi.contains(plant, gp, gi, zeta=zeta).ravel()
+    np.testing.assert_array_equal(mask, pointwise(plant, gp, gi, zeta=zeta))
