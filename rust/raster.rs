@@ -87,13 +87,15 @@ impl Boundaries {
             // Pieces are split until each is short or its box, grown by
             // its length, stays off the window.
             let mut stack = Vec::new();
+            let mut splits = 0;
             for q in pts.windows(2) {
                 stack.push((q[0], q[1], 0u32));
                 while let Some((a, b, depth)) = stack.pop() {
                     match piece_box(&window, a, b) {
                         Piece::Off => {}
                         Piece::Box(bx) => boxes.push(bx),
-                        Piece::Long if depth < 60 && boxes.len() < MAX_POINTS => {
+                        Piece::Long if depth < 60 && splits < MAX_POINTS => {
+                            splits += 1;
                             let mid = at(0.5 * (a[0] + b[0]));
                             stack.push((mid, b, depth + 1));
                             stack.push((a, mid, depth + 1));
@@ -264,16 +266,19 @@ pub fn window_of(kp: &[f64], ki: &[f64]) -> Option<Window> {
     };
     let (mut x, mut y) = (range(kp), range(ki));
     let (w, h) = (x.1 - x.0, y.1 - y.0);
-    if !(w.is_finite() && h.is_finite()) || (w <= 0.0 && h <= 0.0) {
+    // Spans near rounding (or subnormal) cannot be sampled to a fraction.
+    let fine =
+        |span: f64, (lo, hi): (f64, f64)| span > 1e-12 * lo.abs().max(hi.abs()) && span > 1e-290;
+    if !(w.is_finite() && h.is_finite()) || !(fine(w, x) || fine(h, y)) {
         return None;
     }
-    if w <= 0.0 {
+    if !fine(w, x) {
         x = (x.0 - 0.5 * h, x.1 + 0.5 * h);
     }
-    if h <= 0.0 {
+    if !fine(h, y) {
         y = (y.0 - 0.5 * w, y.1 + 0.5 * w);
     }
-    Some(Window { kp: x, ki: y })
+    (fine(x.1 - x.0, x) && fine(y.1 - y.0, y)).then_some(Window { kp: x, ki: y })
 }
 
 /// `count` (the verdict of `m`'s D-region, or one that changes only across

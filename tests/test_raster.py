@@ -196,3 +196,13 @@ def test_a_boundary_swing_between_samples_is_seen(eps, zeta, delay):
     gp, gi = np.meshgrid(kp, ki)
     mask = hinfpi.contains(plant, gp, gi, zeta=zeta).ravel()
     np.testing.assert_array_equal(mask, pointwise(plant, gp, gi, zeta=zeta))
+
+
+@pytest.mark.parametrize("span", [2.47e-320, 5e-324, 1e-300])
+def test_a_subnormal_window_falls_back(span):
+    # A window near rounding cannot be sampled to a fraction of itself: it hung.
+    plant = hinfpi.Plant([1.0], [1.0, 1.0], 1.0)
+    kp = np.linspace(0.0, span, 5000)
+    np.testing.assert_array_equal(
+        hinfpi.contains(plant, kp, kp.copy()), pointwise(plant, kp, kp.copy())
+    )
