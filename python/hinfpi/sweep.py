@@ -269,10 +269,24 @@ def sweep(
     j, wp, ok, member, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
     shape = j.shape
 
-    def objective(p: float, i: float) -> float:
-        if not contains(plant, p, i, sigma=sigma, zeta=zeta):
-            return math.inf
-        return float(sensitivity_peak(plant, p, i, w1=w1, w=w)[0])
+    objective: Callable[[float, float], float]
+    if isinstance(plant, Family):
+
+        def objective(p: float, i: float) -> float:
+            if not contains(plant, p, i, sigma=sigma, zeta=zeta):
+                return math.inf
+            return float(sensitivity_peak(plant, p, i, w1=w1, w=w)[0])
+
+    else:
+        # The arguments are checked: straight to the core, whose call costs
+        # a tenth of the public functions' (most of the refinement's time).
+        core = plants[0]._core
+
+        def objective(p: float, i: float) -> float:
+            pair = (np.array([p]), np.array([i]))
+            if not core.contains((sigma, zeta), *pair)[0]:
+                return math.inf
+            return float(core.sensitivity_peak((w, w1), *pair)[0][0])
 
     best = None
     candidates = np.where(ok & np.isfinite(j), j, np.inf)
