@@ -10,16 +10,15 @@ use crate::plant::Plant;
 use crate::poly;
 use num_complex::Complex64 as C;
 
-/// G(jω) once per frequency, as the four real coefficients of the affine map:
-/// Re(1+L) = 1 + kp·re_p + ki·re_i, Im(1+L) = kp·im_p + ki·im_i; and
-/// G and dG/dω, for the cubic Hermite model of |1 + L|² between grid points.
+/// G(jω) once per frequency, as the coefficients of the affine map
+/// Re(1+L) = 1 + kp·Re G + ki·re_i, Im(1+L) = kp·Im G + ki·im_i (G/(jω)
+/// kept to spare the kernel a division); and dG/dω, for the cubic Hermite
+/// model of |1 + L|² between grid points.
 pub struct FrequencyData {
     pub w: Vec<f64>,
-    re_p: Vec<f64>,
-    im_p: Vec<f64>,
+    g: Vec<C>,
     re_i: Vec<f64>,
     im_i: Vec<f64>,
-    g: Vec<C>,
     dg: Vec<C>,
 }
 
@@ -28,13 +27,11 @@ impl FrequencyData {
         let (g, dg): (Vec<C>, Vec<C>) = w.iter().map(|&w| plant_derivative(plant, w)).unzip();
         FrequencyData {
             w: w.to_vec(),
-            g: g.clone(),
-            dg,
-            re_p: g.iter().map(|g| g.re).collect(),
-            im_p: g.iter().map(|g| g.im).collect(),
             // G/(jω) = (Im G - j Re G)/ω
             re_i: g.iter().zip(w).map(|(g, w)| g.im / w).collect(),
             im_i: g.iter().zip(w).map(|(g, w)| -g.re / w).collect(),
+            g,
+            dg,
         }
     }
 
@@ -98,7 +95,7 @@ impl Controllers for Pairs<'_> {
     }
     #[inline(always)]
     fn at(&self, fd: &FrequencyData, k: usize) -> [f64; 4] {
-        [fd.re_p[k], fd.im_p[k], fd.re_i[k], fd.im_i[k]]
+        [fd.g[k].re, fd.g[k].im, fd.re_i[k], fd.im_i[k]]
     }
     #[inline(always)]
     fn param(&self, i: usize) -> (f64, f64) {
@@ -157,9 +154,10 @@ impl RowCoeffs {
         let abc: Vec<[f64; 3]> = (0..fd.len())
             .map(|k| {
                 let (ur, ui) = (1.0 + ki * fd.re_i[k], ki * fd.im_i[k]);
+                let g = fd.g[k];
                 [
-                    fd.re_p[k] * fd.re_p[k] + fd.im_p[k] * fd.im_p[k],
-                    2.0 * (ur * fd.re_p[k] + ui * fd.im_p[k]),
+                    g.re * g.re + g.im * g.im,
+                    2.0 * (ur * g.re + ui * g.im),
                     ur * ur + ui * ui,
                 ]
             })

@@ -69,18 +69,27 @@ where
         ));
     }
     check_finite(kp, ki)?;
-    let mut out = vec![T::default(); kp.len()];
-    let run = |(o, (p, i)): (&mut [T], (&[f64], &[f64]))| {
-        let mut ws = Workspace::default();
-        for ((o, &p), &i) in o.iter_mut().zip(p).zip(i) {
-            *o = f(p, i, &mut ws);
-        }
-    };
+    Ok(map_each(kp.len(), |n, ws| f(kp[n], ki[n], ws)))
+}
+
+/// `f(n, workspace)` for n in 0..len, in chunks of CHUNK in parallel above
+/// the threshold; each chunk keeps one workspace (and warm starts) to itself.
+pub(crate) fn map_each<T, F>(len: usize, f: F) -> Vec<T>
+where
+    T: Send + Default + Clone,
+    F: Fn(usize, &mut Workspace) -> T + Sync,
+{
+    let mut out = vec![T::default(); len];
     out.par_chunks_mut(CHUNK)
-        .zip(kp.par_chunks(CHUNK).zip(ki.par_chunks(CHUNK)))
-        .with_min_len(min_len(kp.len()))
-        .for_each(run);
-    Ok(out)
+        .enumerate()
+        .with_min_len(min_len(len))
+        .for_each(|(c, o)| {
+            let mut ws = Workspace::default();
+            for (k, o) in o.iter_mut().enumerate() {
+                *o = f(c * CHUNK + k, &mut ws);
+            }
+        });
+    out
 }
 
 /// Membership of each (kp, ki) in the D-region. Many pairs of a loop whose

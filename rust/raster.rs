@@ -10,9 +10,7 @@
 //! counted point by point).
 use crate::error::Result;
 use crate::prepared::Prepared;
-use crate::region::{
-    crb_extent, crb_point, rrb_line, sample_crb, DRegion, Edge, Membership, Window,
-};
+use crate::region::{crb_extent, crb_point, rrb_line, sample_crb, DRegion, Membership, Window};
 use crate::roots::Workspace;
 use rayon::prelude::*;
 
@@ -48,29 +46,7 @@ impl Boundaries {
         if p.relative_degree() == 0 {
             return Ok(None);
         }
-        let start = 1e-7 * plant.frequency_scale();
-        let mut edges = Vec::new();
-        match region.zeta {
-            None => edges.push((
-                Edge::Line {
-                    sigma: region.sigma,
-                },
-                start,
-                None,
-            )),
-            Some(z) if region.sigma > 0.0 => {
-                let corner = region.sigma * (1.0 - z * z).sqrt() / z;
-                edges.push((
-                    Edge::Line {
-                        sigma: region.sigma,
-                    },
-                    start,
-                    Some(corner),
-                ));
-                edges.push((Edge::Ray { zeta: z }, region.sigma / z, None));
-            }
-            Some(z) => edges.push((Edge::Ray { zeta: z }, start, None)),
-        }
+        let edges = region.edges(1e-7 * plant.frequency_scale());
         let mut boxes = Vec::new();
         for (edge, t0, t1) in edges {
             let Some(t1) = t1.or_else(|| crb_extent(p, edge, &window)) else {

@@ -35,6 +35,24 @@ impl DRegion {
         Ok(DRegion { sigma, zeta })
     }
 
+    /// The region's edges in order, each with its span of t: (edge, from,
+    /// to; None: unbounded). `start` stands for the t = 0 end, which a
+    /// complex-root boundary only approaches.
+    pub fn edges(&self, start: f64) -> Vec<(Edge, f64, Option<f64>)> {
+        let line = Edge::Line { sigma: self.sigma };
+        match self.zeta {
+            None => vec![(line, start, None)],
+            Some(z) if self.sigma > 0.0 => {
+                let corner = self.sigma * (1.0 - z * z).sqrt() / z;
+                vec![
+                    (line, start, Some(corner)),
+                    (Edge::Ray { zeta: z }, self.sigma / z, None),
+                ]
+            }
+            Some(z) => vec![(Edge::Ray { zeta: z }, start, None)],
+        }
+    }
+
     #[inline]
     pub fn holds(&self, r: C) -> bool {
         r.re < -self.sigma && self.zeta.is_none_or(|z| -r.re > z * r.norm())

@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::plant::Plant;
 use crate::poly;
 use crate::prepared::Prepared;
-use crate::roots::{Workspace, PADE_ORDER};
+use crate::roots::PADE_ORDER;
 use crate::sim::{closed_loop, realise, Input};
 use crate::sweep::Stability;
 use nalgebra::{DMatrix, DVector};
@@ -1191,31 +1191,20 @@ pub fn time_sweep(
     // disagrees with the verdict (a model root right of the axis).
     let stab = Stability::new(prepared)?;
     let stable = stab.mask(prepared, kp, ki)?;
-    // Chunks as map_pairs': one workspace's warm starts along each.
-    let chunk = if kp.len() < crate::PARALLEL_THRESHOLD {
-        kp.len().max(1)
-    } else {
-        1024
-    };
-    let roots: Vec<(bool, f64, f64)> = kp
-        .par_iter()
-        .zip(ki)
-        .zip(&stable)
-        .with_min_len(chunk)
-        .map_init(Workspace::default, |ws, ((&p, &i), &stable)| {
-            if !stable {
-                return (false, f64::NAN, 0.0);
-            }
-            let loop_ = stab.finder(i).charpoly();
-            let model = stab.finder(i).model_roots(p, i, ws);
-            let a = model.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
-            if a < 0.0 {
-                return (true, a, dominant_speed(model, loop_, plant, (p, i)));
-            }
-            let a = stab.abscissa(p, i, ws);
-            (true, a, dominant_speed(&ws.roots, loop_, plant, (p, i)))
-        })
-        .collect();
+    let roots = crate::map_each(kp.len(), |n, ws| {
+        let (p, i) = (kp[n], ki[n]);
+        if !stable[n] {
+            return (false, f64::NAN, 0.0);
+        }
+        let loop_ = stab.finder(i).charpoly();
+        let model = stab.finder(i).model_roots(p, i, ws);
+        let a = model.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+        if a < 0.0 {
+            return (true, a, dominant_speed(model, loop_, plant, (p, i)));
+        }
+        let a = stab.abscissa(p, i, ws);
+        (true, a, dominant_speed(&ws.roots, loop_, plant, (p, i)))
+    });
     let rule = (50.0 / band).ln();
     let own = |a: f64| {
         if a < 0.0 {

@@ -18,7 +18,6 @@ from .criterion import frequency_grid, member_grids, sensitivity_peak
 from .errors import ArgumentError
 from .family import Family, members
 from .plant import Plant
-from .region import contains
 
 __all__ = ["Sweep", "FamilySweep", "SweepBest", "sweep"]
 
@@ -269,24 +268,19 @@ def sweep(
     j, wp, ok, member, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
     shape = j.shape
 
-    objective: Callable[[float, float], float]
-    if isinstance(plant, Family):
+    # The arguments are checked: straight to the core, member by member (a
+    # tenth of the public functions' cost, most of the refinement's time).
+    cores = [p._core for p in plants]
+    grids = w if isinstance(plant, Family) else (w,)
 
-        def objective(p: float, i: float) -> float:
-            if not contains(plant, p, i, sigma=sigma, zeta=zeta):
-                return math.inf
-            return float(sensitivity_peak(plant, p, i, w1=w1, w=w)[0])
-
-    else:
-        # The arguments are checked: straight to the core, whose call costs
-        # a tenth of the public functions' (most of the refinement's time).
-        core = plants[0]._core
-
-        def objective(p: float, i: float) -> float:
-            pair = (np.array([p]), np.array([i]))
-            if not core.contains((sigma, zeta), *pair)[0]:
-                return math.inf
-            return float(core.sensitivity_peak((w, w1), *pair)[0][0])
+    def objective(p: float, i: float) -> float:
+        pair = (np.array([p]), np.array([i]))
+        if not all(c.contains((sigma, zeta), *pair)[0] for c in cores):
+            return math.inf
+        return max(
+            float(c.sensitivity_peak((g, w1), *pair)[0][0])
+            for c, g in zip(cores, grids, strict=True)
+        )
 
     best = None
     candidates = np.where(ok & np.isfinite(j), j, np.inf)
