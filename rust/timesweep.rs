@@ -124,6 +124,53 @@ impl Quintic {
             .rev()
             .fold(0.0, |acc, k| acc * t + k as f64 * self.0[k])
     }
+
+    /// Where the quintic changes sign in (0, 1), on four subintervals (as
+    /// `Seg::sign_changes`), each by Newton from the chord's root, kept in
+    /// its bracket, to CUT_WIDTH: a cut needs little (see `abs_integral`),
+    /// and two or three steps get there.
+    fn cuts(&self) -> impl Iterator<Item = f64> {
+        let mut out = [f64::NAN; 4];
+        let mut prev = (0.0, self.0[0]);
+        for (k, slot) in out.iter_mut().enumerate() {
+            let t = (k + 1) as f64 / 4.0;
+            let v = self.at(t);
+            if (prev.1 > 0.0) != (v > 0.0) && prev.1 != 0.0 {
+                *slot = self.newton(prev, (t, v));
+            }
+            prev = (t, v);
+        }
+        out.into_iter().filter(|t| !t.is_nan())
+    }
+
+    /// The root in (lo, hi), where the quintic has the sign of f_lo at lo
+    /// and the other at hi: Newton, bisecting where a step leaves the bracket.
+    fn newton(&self, (mut lo, f_lo): (f64, f64), (mut hi, f_hi): (f64, f64)) -> f64 {
+        let positive = f_lo > 0.0;
+        let mut t = lo + (hi - lo) * f_lo / (f_lo - f_hi);
+        for _ in 0..ROOT_ITERATIONS {
+            let f = self.at(t);
+            if f == 0.0 {
+                return t;
+            }
+            if (f > 0.0) == positive {
+                lo = t;
+            } else {
+                hi = t;
+            }
+            let step = t - f / self.slope(t);
+            let next = if step > lo && step < hi {
+                step
+            } else {
+                0.5 * (lo + hi)
+            };
+            if (next - t).abs() <= CUT_WIDTH || hi - lo <= CUT_WIDTH {
+                return next;
+            }
+            t = next;
+        }
+        t
+    }
 }
 
 impl Seg {
@@ -286,7 +333,7 @@ impl Seg {
                 .fold(0.0, |acc, k| acc * t + q.0[k] / (k + 1) as f64)
         };
         let (mut total, mut from) = (0.0, 0.0);
-        for cut in Seg::sign_changes(CUT_WIDTH, |t| q.at(t)).chain([1.0]) {
+        for cut in q.cuts().chain([1.0]) {
             let at = primitive(cut);
             total += (at - from).abs();
             from = at;
@@ -309,27 +356,156 @@ struct Point {
     left2: f64,
 }
 
-impl Point {
-    /// The step of `h` from this sample, at `t0`, to `next`.
-    fn seg(&self, next: &Point, t0: f64, h: f64) -> Seg {
-        Seg {
-            t0,
-            h,
-            y0: self.y,
-            d0: self.right,
-            e0: self.right2,
-            y1: next.y,
-            d1: next.left,
-            e1: next.left2,
-        }
-    }
-}
-
 /// One sample of the load response and ∫y_d.
 #[derive(Debug, Clone, Copy, Default)]
 struct Sample {
     load: Point,
     integral: f64,
+}
+
+/// A chunk of one signal's samples, field by field: the trackers' passes
+/// over it are plain loops over arrays.
+#[derive(Debug, Default)]
+struct Signal {
+    y: Vec<f64>,
+    right: Vec<f64>,
+    left: Vec<f64>,
+    right2: Vec<f64>,
+    left2: Vec<f64>,
+}
+
+impl Signal {
+    fn fields(&mut self) -> [&mut Vec<f64>; 5] {
+        [
+            &mut self.y,
+            &mut self.right,
+            &mut self.left,
+            &mut self.right2,
+            &mut self.left2,
+        ]
+    }
+
+    #[inline]
+    fn push(&mut self, p: &Point) {
+        let [y, right, left, right2, left2] = self.fields();
+        y.push(p.y);
+        right.push(p.right);
+        left.push(p.left);
+        right2.push(p.right2);
+        left2.push(p.left2);
+    }
+
+    /// All but the last sample dropped (it begins the next chunk).
+    fn keep_last(&mut self) {
+        for f in self.fields() {
+            f.drain(..f.len().saturating_sub(1));
+        }
+    }
+
+    fn clear(&mut self) {
+        self.fields().into_iter().for_each(Vec::clear);
+    }
+
+    /// ∫|y - fin| over the chunk's steps (see `Seg::abs_integral`). Steps
+    /// of one sign take the closed form, in four running sums and without a
+    /// branch, so the loop vectorises; the few with a sign change follow.
+    fn abs_integral(&self, k0: usize, h: f64, fin: f64) -> f64 {
+        let m = self.y.len().saturating_sub(1);
+        if m == 0 {
+            return 0.0;
+        }
+        let (y0, d0, e0) = (&self.y[..m], &self.right[..m], &self.right2[..m]);
+        let (y1, d1, e1) = (&self.y[1..=m], &self.left[1..=m], &self.left2[1..=m]);
+        let (c1, c2) = (0.1 * h, h * h / 120.0);
+        let one_sign = |j: usize| {
+            let (a, b) = (y0[j] - fin, y1[j] - fin);
+            let i = (a + b) * 0.5 + (d0[j] - d1[j]) * c1 + (e0[j] + e1[j]) * c2;
+            if a * b > 0.0 {
+                (h * i).abs()
+            } else {
+                0.0
+            }
+        };
+        let mut sums = [0.0; 4];
+        for j in (0..m - m % 4).step_by(4) {
+            for (l, s) in sums.iter_mut().enumerate() {
+                *s += one_sign(j + l);
+            }
+        }
+        for j in m - m % 4..m {
+            sums[0] += one_sign(j);
+        }
+        let crossing = (0..m)
+            .filter(|&j| (y0[j] - fin) * (y1[j] - fin) <= 0.0)
+            .map(|j| self.seg(j + 1, k0, h).shifted(fin).abs_integral())
+            .sum::<f64>();
+        (sums[0] + sums[1]) + (sums[2] + sums[3]) + crossing
+    }
+
+    /// Step j, from sample j - 1 to sample j, of a chunk from sample k0.
+    #[inline]
+    fn seg(&self, j: usize, k0: usize, h: f64) -> Seg {
+        Seg {
+            t0: (k0 + j - 1) as f64 * h,
+            h,
+            y0: self.y[j - 1],
+            d0: self.right[j - 1],
+            e0: self.right2[j - 1],
+            y1: self.y[j],
+            d1: self.left[j],
+            e1: self.left2[j],
+        }
+    }
+}
+
+/// A chunk of the load response and ∫y_d.
+#[derive(Debug, Default)]
+struct Chunk {
+    load: Signal,
+    integral: Vec<f64>,
+}
+
+impl Chunk {
+    #[inline]
+    fn push(&mut self, s: &Sample) {
+        self.load.push(&s.load);
+        self.integral.push(s.integral);
+    }
+
+    fn len(&self) -> usize {
+        self.integral.len()
+    }
+
+    fn keep_last(&mut self) {
+        self.load.keep_last();
+        self.integral.drain(..self.integral.len().saturating_sub(1));
+    }
+
+    fn clear(&mut self) {
+        self.load.clear();
+        self.integral.clear();
+    }
+}
+
+/// The largest of sign·y (−∞ for none), in four running maxima so the
+/// loop vectorises (one running maximum waits on each comparison).
+fn largest(y: &[f64], sign: f64) -> f64 {
+    let mut m = [f64::NEG_INFINITY; 4];
+    let mut quads = y.chunks_exact(4);
+    for q in &mut quads {
+        for (m, &v) in m.iter_mut().zip(q) {
+            if sign * v > *m {
+                *m = sign * v;
+            }
+        }
+    }
+    for &v in quads.remainder() {
+        if sign * v > m[0] {
+            m[0] = sign * v;
+        }
+    }
+    m.into_iter()
+        .fold(f64::NEG_INFINITY, |a, b| if b > a { b } else { a })
 }
 
 /// The largest sample of a signal and the steps on either side of it.
@@ -338,6 +514,9 @@ struct Extreme {
     value: f64,
     at: usize,
     sides: [Option<Seg>; 2],
+    /// `value` refined on the sides, kept as they change: the load's band
+    /// asks for it at every chunk.
+    refined: f64,
 }
 
 impl Extreme {
@@ -346,13 +525,14 @@ impl Extreme {
             value: f64::NEG_INFINITY,
             at: 0,
             sides: [None; 2],
+            refined: f64::NEG_INFINITY,
         }
     }
 
     /// Samples k0, k0 + 1, … of `sign`·y; `seg(j)` is the step from
-    /// `pts[j - 1]` to `pts[j]`. The first largest sample wins.
-    fn feed(&mut self, k0: usize, pts: &[Point], sign: f64, seg: impl Fn(usize) -> Seg) {
-        let n = pts.len();
+    /// sample j - 1 to sample j of the chunk. The first largest sample wins.
+    fn feed(&mut self, k0: usize, y: &[f64], sign: f64, seg: impl Fn(usize) -> Seg) {
+        let n = y.len();
         let side = |j: usize| {
             let s = seg(j);
             if sign > 0.0 {
@@ -361,38 +541,37 @@ impl Extreme {
                 s.negated()
             }
         };
-        if k0 == 0 && sign * pts[0].y > self.value {
-            *self = Extreme {
-                value: sign * pts[0].y,
-                at: 0,
-                sides: [None; 2],
-            };
+        let before = (self.value, self.at);
+        if k0 == 0 && sign * y[0] > self.value {
+            (self.value, self.at, self.sides) = (sign * y[0], 0, [None; 2]);
         }
-        if self.at == k0 && n > 1 {
+        let mut moved = self.at == k0 && n > 1;
+        if moved {
             self.sides[1] = Some(side(1));
         }
-        let (mut value, mut at) = (self.value, None);
-        for (j, p) in pts.iter().enumerate().skip(1) {
-            if sign * p.y > value {
-                (value, at) = (sign * p.y, Some(j));
-            }
+        // The chunk's largest, then where it first is: two passes that
+        // vectorise, where a running argmax waits on every comparison.
+        let top = largest(&y[1.min(n)..], sign);
+        if top > self.value {
+            let j = (1..n).find(|&j| sign * y[j] == top).unwrap_or(n - 1);
+            self.value = top;
+            self.at = k0 + j;
+            self.sides = [Some(side(j)), (j + 1 < n).then(|| side(j + 1))];
         }
-        if let Some(j) = at {
-            *self = Extreme {
-                value,
-                at: k0 + j,
-                sides: [Some(side(j)), (j + 1 < n).then(|| side(j + 1))],
-            };
+        moved |= (self.value, self.at) != before;
+        if moved {
+            self.refined = self
+                .sides
+                .iter()
+                .flatten()
+                .map(Seg::max)
+                .fold(self.value, f64::max);
         }
     }
 
     /// The largest value, refined between samples on the quintics.
     fn refined(&self) -> f64 {
-        self.sides
-            .iter()
-            .flatten()
-            .map(Seg::max)
-            .fold(self.value, f64::max)
+        self.refined
     }
 }
 
@@ -443,58 +622,62 @@ impl Tracker {
         self.lim.unwrap_or_else(|| self.band * self.refined_peak())
     }
 
-    /// Samples k0, k0 + 1, …: `pts[0]` is the previous chunk's last (or
-    /// sample 0), so the chunk holds the steps k0 + 1 ..= k0 + len - 1.
-    fn feed(&mut self, k0: usize, pts: &[Point]) {
-        let (fin, h, n) = (self.fin, self.h, pts.len());
-        let seg = |j: usize| pts[j - 1].seg(&pts[j], (k0 + j - 1) as f64 * h, h);
-        self.hi.feed(k0, pts, 1.0, seg);
+    /// Samples k0, k0 + 1, …: sample 0 of `sig` is the previous chunk's
+    /// last (or sample 0), so the chunk holds the steps k0 + 1 ..= k0 + len - 1.
+    fn feed(&mut self, k0: usize, sig: &Signal) {
+        let (fin, h, n) = (self.fin, self.h, sig.y.len());
+        let seg = |j: usize| sig.seg(j, k0, h);
+        self.hi.feed(k0, &sig.y, 1.0, seg);
         if self.two_sided {
-            self.lo.feed(k0, pts, -1.0, seg);
+            self.lo.feed(k0, &sig.y, -1.0, seg);
         }
         // With a running limit, the chunk is judged by its peak at the end,
         // as the exit is found: a new peak lies out of the band, so the last
         // exit comes after it, where the running limit is that peak's.
         let lim = self.limit();
         if k0 == 0 {
-            self.out_at_end = (pts[0].y - fin).abs() > lim;
+            self.out_at_end = (sig.y[0] - fin).abs() > lim;
         }
-        // One pass over the steps; the last exit is the latest event. A step
-        // from a sample out to one in is an exit; after the last sample out
-        // both ends of a step are in the band, but a peak between them may
-        // not be: the latest such peak is the exit.
-        let mut out = self.out_at_end;
-        for (k, p) in pts.iter().enumerate().skip(1) {
+        // The last exit is the chunk's latest event, found backwards. After
+        // the last sample out (sample 0 as the previous chunk judged it)
+        // comes the step back into the band, then steps with both ends in
+        // it, where a peak between the samples may leave it: the latest such
+        // peak is the exit, else that step back.
+        let last_out = (1..n)
+            .rev()
+            .find(|&j| (sig.y[j] - fin).abs() > lim)
+            .or(self.out_at_end.then_some(0));
+        let inside = last_out.map_or(1, |j| j + 2);
+        let peak = (inside..n).rev().find_map(|k| {
+            // Most extrema in the band are far inside it.
+            if sig.right[k - 1] * sig.left[k] >= 0.0 {
+                return None;
+            }
             let s = seg(k);
             let dev = s.shifted(fin);
-            let now_out = (p.y - fin).abs() > lim;
-            if out && !now_out {
-                self.out_seg = Some((s, 0.0));
-            } else if !out
-                && !now_out
-                && s.d0 * s.d1 < 0.0
-                // Most extrema in the band are far inside it.
-                && dev.bound() * (1.0 + 1e-12) > lim
-            {
-                let (theta, v) = if s.d0 > 0.0 {
-                    dev.argmax()
-                } else {
-                    dev.negated().argmax()
-                };
-                if v > lim {
-                    self.out_seg = Some((s, theta));
-                }
+            if dev.bound() * (1.0 + 1e-12) <= lim {
+                return None;
             }
-            out = now_out;
-            self.abs_err += dev.abs_integral();
+            let (theta, v) = if s.d0 > 0.0 {
+                dev.argmax()
+            } else {
+                dev.negated().argmax()
+            };
+            (v > lim).then_some((s, theta))
+        });
+        match (peak, last_out) {
+            (Some(p), _) => self.out_seg = Some(p),
+            (None, Some(j)) if j + 1 < n => self.out_seg = Some((seg(j + 1), 0.0)),
+            _ => {}
         }
-        self.out_at_end = out;
+        self.out_at_end = last_out == Some(n - 1);
+        self.abs_err += sig.abs_integral(k0, h, fin);
         if let Some(lv) = self.levels {
             for k in 1..n {
                 if !self.rise[1].is_nan() {
                     break;
                 }
-                let (y0, y1) = (pts[k - 1].y, pts[k].y);
+                let (y0, y1) = (sig.y[k - 1], sig.y[k]);
                 for (r, level) in self.rise.iter_mut().zip(lv) {
                     if r.is_nan() && y1 >= level {
                         let s = seg(k);
@@ -629,9 +812,8 @@ const LANE_LAG: usize = 1 << 14;
 #[derive(Default)]
 struct Buffers {
     sim: Scratch,
-    samples: [Vec<Sample>; LANES],
-    load: Vec<Point>,
-    reference: Vec<Point>,
+    samples: [Chunk; LANES],
+    reference: Signal,
 }
 
 /// The load responses (d = 1 at the plant input, r = 0) of L controllers
@@ -890,34 +1072,22 @@ impl Measurer {
         }
     }
 
-    /// The chunk of samples from sample k0; `load` and `refs` are scratch.
-    fn feed(
-        &mut self,
-        k0: usize,
-        samples: &[Sample],
-        load: &mut Vec<Point>,
-        refs: &mut Vec<Point>,
-    ) {
+    /// The chunk of samples from sample k0; `refs` is scratch.
+    fn feed(&mut self, k0: usize, chunk: &Chunk, refs: &mut Signal) {
         let (kp, ki, scale) = (self.kp, self.ki, self.scale);
         // The reference from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
-        // y_r'' = kp y_d'' + ki y_d').
-        let reference = |s: &Sample| {
-            let r = |y: f64, d: f64| scale * (kp * y + ki * d);
-            let p = &s.load;
-            Point {
-                y: r(p.y, s.integral),
-                right: r(p.right, p.y),
-                left: r(p.left, p.y),
-                right2: r(p.right2, p.right),
-                left2: r(p.left2, p.left),
-            }
-        };
-        load.clear();
-        load.extend(samples.iter().map(|s| s.load));
+        // y_r'' = kp y_d'' + ki y_d'), field by field.
+        let r = |y: &f64, d: &f64| scale * (kp * y + ki * d);
+        let l = &chunk.load;
         refs.clear();
-        refs.extend(samples.iter().map(reference));
+        let [y, right, left, right2, left2] = refs.fields();
+        y.extend(l.y.iter().zip(&chunk.integral).map(|(a, b)| r(a, b)));
+        right.extend(l.right.iter().zip(&l.y).map(|(a, b)| r(a, b)));
+        left.extend(l.left.iter().zip(&l.y).map(|(a, b)| r(a, b)));
+        right2.extend(l.right2.iter().zip(&l.right).map(|(a, b)| r(a, b)));
+        left2.extend(l.left2.iter().zip(&l.left).map(|(a, b)| r(a, b)));
         self.rt.feed(k0, refs);
-        self.lt.feed(k0, load);
+        self.lt.feed(k0, l);
     }
 
     fn finish(mut self, sim: &Simulator, bufs: &mut Buffers) -> Metrics {
@@ -927,13 +1097,9 @@ impl Measurer {
             let band = sim.band;
             let mut again = Tracker::new(fd0, Some(band * self.lt.refined_peak()), band, h);
             again.two_sided = true;
-            let mut load = std::mem::take(&mut bufs.load);
-            sim.chunks([self.kp], [self.ki], h, [steps], bufs, |_, k0, samples| {
-                load.clear();
-                load.extend(samples.iter().map(|s| s.load));
-                again.feed(k0, &load);
+            sim.chunks([self.kp], [self.ki], h, [steps], bufs, |_, k0, chunk| {
+                again.feed(k0, &chunk.load);
             });
-            bufs.load = load;
             self.lt = again;
         }
         let (rt, lt) = (&self.rt, &self.lt);
@@ -1006,10 +1172,10 @@ impl Simulator<'_> {
         h: f64,
         steps: [usize; L],
         bufs: &mut Buffers,
-        mut feed: impl FnMut(usize, usize, &[Sample]),
+        mut feed: impl FnMut(usize, usize, &Chunk),
     ) {
         let samples = &mut bufs.samples;
-        samples.iter_mut().for_each(Vec::clear);
+        samples.iter_mut().for_each(Chunk::clear);
         let mut k0 = [0; L];
         let longest = steps.into_iter().max().unwrap_or(0);
         self.run(kp, ki, (h, longest), &mut bufs.sim, |k, s| {
@@ -1018,11 +1184,11 @@ impl Simulator<'_> {
                     continue;
                 }
                 let buf = &mut samples[l];
-                buf.push(s[l]);
+                buf.push(&s[l]);
                 if buf.len() == CHUNK || k == steps[l] {
                     feed(l, k0[l], buf);
                     k0[l] = k;
-                    buf.drain(..buf.len() - 1);
+                    buf.keep_last();
                 }
             }
         });
@@ -1040,14 +1206,11 @@ impl Simulator<'_> {
     ) -> [Metrics; L] {
         let mut lanes: [Measurer; L] =
             std::array::from_fn(|l| Measurer::new(self, kp[l], ki[l], (h, steps[l])));
-        let (mut load, mut refs) = (
-            std::mem::take(&mut bufs.load),
-            std::mem::take(&mut bufs.reference),
-        );
-        self.chunks(kp, ki, h, steps, bufs, |l, k0, samples| {
-            lanes[l].feed(k0, samples, &mut load, &mut refs);
+        let mut refs = std::mem::take(&mut bufs.reference);
+        self.chunks(kp, ki, h, steps, bufs, |l, k0, chunk| {
+            lanes[l].feed(k0, chunk, &mut refs);
         });
-        (bufs.load, bufs.reference) = (load, refs);
+        bufs.reference = refs;
         let mut lanes = lanes.into_iter();
         std::array::from_fn(|_| lanes.next().unwrap().finish(self, bufs))
     }
@@ -1069,23 +1232,34 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
     } else {
         f64::INFINITY
     };
-    roots
+    // Fastest first: a root no faster than the best so far cannot beat it
+    // (its residue weight is at most 1), so most residues are never needed.
+    let mut fast: Vec<(f64, C)> = roots
         .iter()
-        .filter(|z| z.norm() <= top && z.norm() > 0.0)
-        .filter_map(|&z| {
-            let (_, slope) = loop_.eval_with_derivative(z, kp, ki);
-            let open = poly::eval(plant.num(), z) * (-plant.delay() * z).exp();
-            let (load, reference) = if ki == 0.0 {
-                let load = open / (z * slope);
-                (load, load * kp)
-            } else {
-                let load = open / slope;
-                (load, load * (z * kp + ki) / z)
-            };
-            let r = load.norm() + reference.norm();
-            (r > RESIDUE).then(|| z.norm() * r.min(1.0).powf(1.0 / 6.0))
-        })
-        .fold(0.0, f64::max)
+        .map(|&z| (z.norm(), z))
+        .filter(|&(m, _)| m <= top && m > 0.0)
+        .collect();
+    fast.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut best = 0.0;
+    for (m, z) in fast {
+        if m <= best {
+            break;
+        }
+        let (_, slope) = loop_.eval_with_derivative(z, kp, ki);
+        let open = poly::eval(plant.num(), z) * (-plant.delay() * z).exp();
+        let (load, reference) = if ki == 0.0 {
+            let load = open / (z * slope);
+            (load, load * kp)
+        } else {
+            let load = open / slope;
+            (load, load * (z * kp + ki) / z)
+        };
+        let r = load.norm() + reference.norm();
+        if r > RESIDUE {
+            best = f64::max(best, m * r.min(1.0).powf(1.0 / 6.0));
+        }
+    }
+    best
 }
 
 /// The highest frequency where the loop gain (|kp| + |ki|/ω)|G(jω)| still
@@ -1454,9 +1628,14 @@ mod tests {
             point(1.0, 0.0, 0.0),
         ];
         // In two chunks, the second beginning with the first's last sample.
+        let signal = |pts: &[Point]| {
+            let mut s = Signal::default();
+            pts.iter().for_each(|p| s.push(p));
+            s
+        };
         let mut t = Tracker::new(1.0, Some(0.02), 0.02, 1.0);
-        t.feed(0, &pts[..3]);
-        t.feed(2, &pts[2..]);
+        t.feed(0, &signal(&pts[..3]));
+        t.feed(2, &signal(&pts[2..]));
         let seg = |k: usize, y0: f64, d0: f64, y1: f64, d1: f64| Seg {
             t0: (k - 1) as f64,
             h: 1.0,
