@@ -76,6 +76,9 @@ fn parse_edge((kind, value): (&str, f64)) -> crate::Result<Edge> {
     }
 }
 
+/// An edge of a D-region for Python: (kind, value, from, to; None: unbounded).
+type EdgeSpan = (&'static str, f64, f64, Option<f64>);
+
 /// A validated plant with its precomputed root-finding and frequency data.
 #[pyclass(frozen, module = "hinfpi._native")]
 pub struct CorePlant(Prepared);
@@ -178,6 +181,20 @@ impl CorePlant {
         })?;
         let n = rows.len();
         PyArray1::from_iter(py, rows.into_iter().flatten()).reshape([n, 3])
+    }
+
+    /// The D-region's edges in order, as (kind, value, from, to; None:
+    /// unbounded), the t = 0 end taken as the region's cells take it.
+    fn edges(&self, region: Region) -> PyResult<Vec<EdgeSpan>> {
+        let start = region::EDGE_START * self.0.frequency_scale();
+        let edges = DRegion::new(region.0, region.1)?.edges(start);
+        Ok(edges
+            .into_iter()
+            .map(|(e, from, to)| match e {
+                Edge::Line { sigma } => ("line", sigma, from, to),
+                Edge::Ray { zeta } => ("ray", zeta, from, to),
+            })
+            .collect())
     }
 
     /// The real-root boundary a·kp + b·ki + c = 0 for a root at -sigma, as (a, b, c).

@@ -8,6 +8,10 @@ use crate::prepared::Prepared;
 use crate::roots::{RootFinder, Workspace};
 use num_complex::Complex64 as C;
 
+/// Where an edge's t = 0 end is taken, per unit of the plant's frequency
+/// scale: the complex-root boundary only approaches t = 0.
+pub const EDGE_START: f64 = 1e-7;
+
 /// The D-region: Re s < -sigma, and inside the damping sector
 /// -Re s > zeta·|s| when `zeta` is given.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,7 +41,7 @@ impl DRegion {
 
     /// The region's edges in order, each with its span of t: (edge, from,
     /// to; None: unbounded). `start` stands for the t = 0 end, which a
-    /// complex-root boundary only approaches.
+    /// complex-root boundary only approaches (`EDGE_START`).
     pub fn edges(&self, start: f64) -> Vec<(Edge, f64, Option<f64>)> {
         let line = Edge::Line { sigma: self.sigma };
         match self.zeta {

@@ -165,20 +165,6 @@ def contains(
     return out.reshape(shape)
 
 
-def _edges(sigma: float, zeta: float | None) -> list[tuple[str, float, float | None, float | None]]:
-    """(edge kind, its value, start, stop) for the D-region's edges, in order."""
-    if zeta is None:
-        return [("line", sigma, None, None)]
-    edges: list[tuple[str, float, float | None, float | None]] = []
-    if sigma > 0.0:
-        corner = sigma * math.sqrt(1.0 - zeta * zeta) / zeta
-        edges.append(("line", sigma, None, corner))
-        edges.append(("ray", zeta, sigma / zeta, None))
-    else:
-        edges.append(("ray", zeta, None, None))
-    return edges
-
-
 def _edge_points(kind: str, value: float, t: NDArray[np.float64]) -> NDArray[np.complex128]:
     if kind == "line":
         return -value + 1j * t
@@ -191,13 +177,11 @@ def _complex_boundary(
     zeta: float | None,
     window: tuple[float, float, float, float],
     tol: float,
-    scale: float,
 ) -> Curve:
     """The complex-root boundary along every edge, as one curve."""
     rows, roots = [], []
-    for kind, value, start, stop in _edges(sigma, zeta):
-        t0 = start if start is not None else 1e-7 * scale
-        r = plant._core.crb((kind, value), (t0, stop), window, tol, _MAX_POINTS)
+    for kind, value, start, stop in plant._core.edges((sigma, zeta)):
+        r = plant._core.crb((kind, value), (start, stop), window, tol, _MAX_POINTS)
         rows.append(r[:, 1:])
         roots.append(_edge_points(kind, value, r[:, 0]))
     kpki = np.concatenate(rows)
@@ -277,8 +261,7 @@ def _decompose(
     plant: Plant, sigma: float, zeta: float | None, window: tuple[float, float, float, float]
 ) -> tuple[tuple[Curve, ...], Any]:
     """Curves in the window, and the union of the admissible cells."""
-    scale = plant._core.frequency_scale()
-    crb = _complex_boundary(plant, sigma, zeta, window, SAMPLING_TOL, scale)
+    crb = _complex_boundary(plant, sigma, zeta, window, SAMPLING_TOL)
     a, b, c = plant._core.rrb(sigma)
     rrb = _line_through(a, b, c, window)
     curves = [crb]
@@ -310,10 +293,9 @@ def _first_arch_window(
     if plant.has_delay:
         stop = max(stop, 8.0 * math.pi / plant.delay)
     pts = []
-    for kind, value, start, end in _edges(sigma, zeta):
-        t0 = start if start is not None else 1e-7 * scale
-        t1 = end if end is not None else max(stop, 2.0 * t0)
-        r = plant._core.crb((kind, value), (t0, t1), (-1, 1, -1, 1), 1e300, 1)
+    for kind, value, start, end in plant._core.edges((sigma, zeta)):
+        t1 = end if end is not None else max(stop, 2.0 * start)
+        r = plant._core.crb((kind, value), (start, t1), (-1, 1, -1, 1), 1e300, 1)
         pts.append(r)
     rows = np.concatenate(pts)
     rows = rows[np.all(np.isfinite(rows), axis=1)]
