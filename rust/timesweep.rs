@@ -508,70 +508,65 @@ fn largest(y: &[f64], sign: f64) -> f64 {
         .fold(f64::NEG_INFINITY, |a, b| if b > a { b } else { a })
 }
 
-/// The largest sample of a signal and the steps on either side of it.
+/// The largest value of a signal, refined between samples on the quintics.
 #[derive(Debug, Clone, Copy)]
 struct Extreme {
     value: f64,
-    at: usize,
-    sides: [Option<Seg>; 2],
-    /// `value` refined on the sides, kept as they change: the load's band
-    /// asks for it at every chunk.
-    refined: f64,
 }
 
 impl Extreme {
     fn new() -> Self {
         Extreme {
             value: f64::NEG_INFINITY,
-            at: 0,
-            sides: [None; 2],
-            refined: f64::NEG_INFINITY,
         }
     }
 
-    /// Samples k0, k0 + 1, … of `sign`·y; `seg(j)` is the step from
-    /// sample j - 1 to sample j of the chunk. The first largest sample wins.
-    fn feed(&mut self, k0: usize, y: &[f64], sign: f64, seg: impl Fn(usize) -> Seg) {
-        let n = y.len();
-        let side = |j: usize| {
-            let s = seg(j);
-            if sign > 0.0 {
-                s
-            } else {
-                s.negated()
-            }
+    /// The chunk's samples (from sample k0) of `sign`·y. The largest
+    /// sample first, then every step whose `Seg::crest_bound` exceeds the
+    /// largest value so far is searched: the crest beside the largest
+    /// sample is not always the highest (nearly equal peaks of a slow
+    /// decay, each sampled at its own phase). The bounds are taken from the
+    /// zipped fields, a Seg made only for the few steps searched.
+    fn feed(&mut self, k0: usize, h: f64, sig: &Signal, sign: f64) {
+        let mut best = self.value.max(largest(&sig.y, sign));
+        let m = sig.y.len().saturating_sub(1);
+        let (y0, d0, e0) = (&sig.y[..m], &sig.right[..m], &sig.right2[..m]);
+        let (y1, d1, e1) = (&sig.y[1..=m], &sig.left[1..=m], &sig.left2[1..=m]);
+        let h2 = h * h;
+        let bound = |j: usize| {
+            let (p0, p1) = (sign * y0[j], sign * y1[j]);
+            let d = p1 - p0;
+            let bend = (sign * h * d0[j] - d).abs() + (sign * h * d1[j] - d).abs();
+            let curve = h2 * (e0[j].abs() + e1[j].abs());
+            let b = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
+            b + 1e-12 * b.abs()
         };
-        let before = (self.value, self.at);
-        if k0 == 0 && sign * y[0] > self.value {
-            (self.value, self.at, self.sides) = (sign * y[0], 0, [None; 2]);
+        // A block's bounds without a branch (the loop vectorises), then its
+        // steps only if one of them may pass the best.
+        const BLOCK: usize = 16;
+        let mut bounds = [f64::NEG_INFINITY; BLOCK];
+        for start in (0..m).step_by(BLOCK) {
+            let len = BLOCK.min(m - start);
+            for (i, b) in bounds[..len].iter_mut().enumerate() {
+                *b = bound(start + i);
+            }
+            if largest(&bounds[..len], 1.0) <= best {
+                continue;
+            }
+            for (i, &b) in bounds[..len].iter().enumerate() {
+                if b > best {
+                    let s = sig.seg(start + i + 1, k0, h);
+                    let s = if sign > 0.0 { s } else { s.negated() };
+                    best = best.max(s.max());
+                }
+            }
         }
-        let mut moved = self.at == k0 && n > 1;
-        if moved {
-            self.sides[1] = Some(side(1));
-        }
-        // The chunk's largest, then where it first is: two passes that
-        // vectorise, where a running argmax waits on every comparison.
-        let top = largest(&y[1.min(n)..], sign);
-        if top > self.value {
-            let j = (1..n).find(|&j| sign * y[j] == top).unwrap_or(n - 1);
-            self.value = top;
-            self.at = k0 + j;
-            self.sides = [Some(side(j)), (j + 1 < n).then(|| side(j + 1))];
-        }
-        moved |= (self.value, self.at) != before;
-        if moved {
-            self.refined = self
-                .sides
-                .iter()
-                .flatten()
-                .map(Seg::max)
-                .fold(self.value, f64::max);
-        }
+        self.value = best;
     }
 
-    /// The largest value, refined between samples on the quintics.
+    /// The largest value.
     fn refined(&self) -> f64 {
-        self.refined
+        self.value
     }
 }
 
@@ -627,9 +622,9 @@ impl Tracker {
     fn feed(&mut self, k0: usize, sig: &Signal) {
         let (fin, h, n) = (self.fin, self.h, sig.y.len());
         let seg = |j: usize| sig.seg(j, k0, h);
-        self.hi.feed(k0, &sig.y, 1.0, seg);
+        self.hi.feed(k0, h, sig, 1.0);
         if self.two_sided {
-            self.lo.feed(k0, &sig.y, -1.0, seg);
+            self.lo.feed(k0, h, sig, -1.0);
         }
         // With a running limit, the chunk is judged by its peak at the end,
         // as the exit is found: a new peak lies out of the band, so the last

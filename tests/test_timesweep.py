@@ -132,6 +132,26 @@ def test_delay_loops_match_a_fine_rk4(name):
         check({n: got[n][k] for n in want}, want, 5e-4)
 
 
+@pytest.mark.parametrize("load", [False, True])
+def test_the_highest_crest_is_found_between_samples(load):
+    # Near the stability edge the peaks decay slowly and are each sampled at
+    # their own phase: the largest sample lay on a later crest, and the
+    # overshoot refined beside it came out 54.627 % for 54.690 % (hostile
+    # finding). python-control on a dense grid is the reference; the
+    # quintics between samples hold a few 1e-6 of it here.
+    plant = hinfpi.Plant([1.0], [1.0, 0.4, 1.0])
+    kp, ki = 1.0, 0.7976  # Routh's edge is ki = 0.8
+    g, c = control.tf([1.0], [1.0, 0.4, 1.0]), control.tf([kp, ki], [1.0, 0.0])
+    loop = control.feedback(g, c) if load else control.feedback(c * g, 1)
+    t = np.linspace(0.0, 100.0, 1_000_001)
+    y = np.squeeze(control.step_response(loop, t).outputs)
+    got = measure_pairs(plant, [kp], [ki], t=100.0)
+    if load:
+        assert got["load_peak"][0] == pytest.approx(np.abs(y).max(), rel=1e-5)
+    else:
+        assert got["overshoot"][0] == pytest.approx((y.max() - 1.0) * 100.0, rel=1e-5)
+
+
 @pytest.mark.parametrize("kp,ki", [(0.6, 0.04), (0.9, 0.07), (0.25, 0.01)])
 def test_maps_agree_with_step_response(kp, ki):
     # The default horizons are the same: each controller's own.
