@@ -1268,10 +1268,31 @@ struct LoopBand {
 }
 
 impl LoopBand {
+    /// From 1e3 times the fastest of the plant's poles, zeros and 1/delay
+    /// down to 1e-3 times the slowest, 20 points a decade: with a lag far
+    /// faster than the rest the loop's band lies decades below `scale`
+    /// (it was looked for within 1e-3 of it, not found, and taken as
+    /// `scale`: a step of 1e-6 beside a 1 s delay).
     fn new(plant: &Plant, scale: f64) -> Self {
-        let gains = (0..=120)
+        let mut low = if plant.has_delay() {
+            1.0 / plant.delay()
+        } else {
+            scale
+        };
+        let mut r = Vec::new();
+        for p in [plant.num(), plant.den()] {
+            poly::roots(p, &mut r, false);
+            low = r
+                .iter()
+                .map(|z| z.norm())
+                .filter(|&m| m > 0.0)
+                .fold(low, f64::min);
+        }
+        let decades = (scale / low).log10().max(0.0) + 6.0;
+        let points = (20.0 * decades).ceil() as usize;
+        let gains = (0..=points)
             .map(|k| {
-                let w = scale * 10f64.powf(3.0 - 6.0 * k as f64 / 120.0);
+                let w = scale * 10f64.powf(3.0 - decades * k as f64 / points as f64);
                 (w, plant.eval(C::new(0.0, w)).norm())
             })
             .collect();
@@ -1306,6 +1327,111 @@ const ANGLE: f64 = 0.8;
 /// 60 times finer over the CSTR's stability region (1e-10 at 0.8, for twice
 /// the steps), and the delay loops of the tests agree to the same tolerances.
 const DELAY_ANGLE: f64 = 1.6;
+
+/// The largest error a step may leave in the delayed input after a kink
+/// (see `Kinks`), for inputs of order one.
+const KINK_TOL: f64 = 1e-6;
+
+/// The response after a kink. Every delay the plant's input leaves rest or
+/// turns a corner, and the controller output takes up the plant's fast
+/// modes within their own time constants: a lag far faster than the delay
+/// shows in v'' at the kink (cAB of the unit step) long after it has died
+/// out, and a quintic through it puts a hump of 0.017 h² v'' into the
+/// input a delay later (1e-4 s beside a 1 s delay and a 3 s lag: an
+/// overshoot of 64 % for none, hostile finding). The roots of the loop do
+/// not show such a lag (it is beyond the Padé model's reach), so each step
+/// τ/m is tried on the plant's own unit step from rest: the largest
+/// departure of the quintic through the step's ends from the exact
+/// response, at eighths of the step, times |kp| (v = -kp y + …), must stay
+/// within KINK_TOL.
+struct Kinks {
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    c: DVector<f64>,
+    delay: f64,
+    /// The departure of each step tried, by m.
+    tried: std::collections::HashMap<usize, f64>,
+}
+
+impl Kinks {
+    fn new(plant: &Plant) -> Self {
+        let (a, b, c, _) = realise(plant);
+        Kinks {
+            a,
+            b,
+            c,
+            delay: plant.delay(),
+            tried: Default::default(),
+        }
+    }
+
+    /// x(t) from rest under a unit input: the last column of exp([A B; 0 0] t).
+    fn state(&self, t: f64) -> DVector<f64> {
+        let n = self.a.nrows();
+        let mut m = DMatrix::zeros(n + 1, n + 1);
+        m.view_mut((0, 0), (n, n)).copy_from(&self.a);
+        m.view_mut((0, n), (n, 1)).copy_from(&self.b);
+        (m * t).exp().column(n).rows(0, n).into_owned()
+    }
+
+    fn departure(&self, h: f64) -> f64 {
+        let (a, b, c) = (&self.a, &self.b, &self.c);
+        let y = |x: &DVector<f64>| c.dot(x);
+        let slope = |x: &DVector<f64>| c.dot(&(a * x + b));
+        let curvature = |x: &DVector<f64>| c.dot(&(a * (a * x + b)));
+        let (x0, x1) = (DVector::zeros(a.nrows()), self.state(h));
+        let q = Seg {
+            t0: 0.0,
+            h,
+            y0: y(&x0),
+            d0: slope(&x0),
+            e0: curvature(&x0),
+            y1: y(&x1),
+            d1: slope(&x1),
+            e1: curvature(&x1),
+        }
+        .quintic();
+        (1..8)
+            .map(|k| {
+                let theta = k as f64 / 8.0;
+                (q.at(theta) - y(&self.state(theta * h))).abs()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The longest step τ/m, m ≥ m0 on the grid of `quantised`, that keeps
+    /// the kinks within KINK_TOL for a gain kp; None past MAX_LAG.
+    fn lag(&mut self, kp: f64, m0: usize) -> Option<usize> {
+        let mut m = m0;
+        while m <= MAX_LAG {
+            let e = match self.tried.get(&m) {
+                Some(&e) => e,
+                None => {
+                    let e = self.departure(self.delay / m as f64);
+                    self.tried.insert(m, e);
+                    e
+                }
+            };
+            if kp.abs() * e <= KINK_TOL {
+                return Some(m);
+            }
+            m = quantised(m as f64 * 1.1);
+        }
+        None
+    }
+}
+
+fn too_stiff(plant: &Plant, kp: f64) -> Error {
+    Error::argument(
+        "plant",
+        format!(
+            "a lag too fast beside the delay {}: with kp = {kp} no step down to \
+             delay/{MAX_LAG} keeps its trace in the delayed input below {KINK_TOL:e}; \
+             model the fast lag as static",
+            plant.delay()
+        ),
+    )
+}
 
 /// The smallest of m, ⌈2^{1/4}⌉-spaced, at least m: few distinct delay
 /// steps in a grid, so each thread computes few step maps.
@@ -1393,6 +1519,7 @@ pub fn time_sweep(
     let loop_band = plant
         .has_delay()
         .then(|| LoopBand::new(plant, prepared.frequency_scale()));
+    let mut kinks = plant.has_delay().then(|| Kinks::new(plant));
     let mut out = vec![Metrics::default(); kp.len()];
     let mut failed = false;
     for (i, (o, &(stable, a, speed))) in out.iter_mut().zip(&roots).enumerate() {
@@ -1422,11 +1549,44 @@ pub fn time_sweep(
             // roots, beyond the Padé model's reach.
             h = h.min(angle / band.of(kp[i], ki[i]));
         }
-        if plant.has_delay() {
-            h = plant.delay() / quantised(plant.delay() / h).min(MAX_LAG) as f64;
+        let mut kinked = false;
+        if let Some(kinks) = &mut kinks {
+            let m = quantised(plant.delay() / h).min(MAX_LAG);
+            let fine = kinks.lag(kp[i], m).ok_or_else(|| too_stiff(plant, kp[i]))?;
+            kinked = fine > m;
+            h = plant.delay() / fine as f64;
         }
-        // Never coarser than accuracy needs: past MAX_STEPS the horizon is
-        // cut (and the loop reported as not settled within it, if so).
+        // Never coarser than accuracy needs. Past MAX_STEPS a horizon of
+        // our own is cut (and the loop reported as not settled within it,
+        // if so); a horizon asked for, or one the kinks' step cannot cover,
+        // is not.
+        if span > MAX_STEPS as f64 * h && (horizon.is_some() || kinked) {
+            let name = if horizon.is_some() {
+                "t"
+            } else {
+                "max_horizon"
+            };
+            let why = if kinked {
+                "for a lag far faster than the delay"
+            } else {
+                "the step asked for, divided into the delay"
+            };
+            return Err(Error::argument(
+                name,
+                format!(
+                    "(kp, ki) = ({}, {}) needs steps of {h:.3e} ({why}): {span:.4e} is more than \
+                     {MAX_STEPS} of them; pass {name} <= {:.4e}{}",
+                    kp[i],
+                    ki[i],
+                    MAX_STEPS as f64 * h,
+                    if horizon.is_some() {
+                        " or fewer steps"
+                    } else {
+                        ""
+                    }
+                ),
+            ));
+        }
         let span = span.min(MAX_STEPS as f64 * h);
         // Marks the work: the step, and the span in `horizon`.
         o.step = h;
@@ -1485,6 +1645,17 @@ pub fn time_sweep(
         .collect();
     for (i, m) in done.into_iter().flatten() {
         out[i] = m;
+    }
+    // A run ends at the first sample at or past the horizon asked for: what
+    // happens after it is not within it.
+    if let Some(t) = horizon {
+        for m in &mut out {
+            for time in [&mut m.settling_time, &mut m.load_recovery_time] {
+                if *time > t {
+                    *time = f64::INFINITY;
+                }
+            }
+        }
     }
     Ok(out)
 }

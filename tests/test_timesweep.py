@@ -132,6 +132,52 @@ def test_delay_loops_match_a_fine_rk4(name):
         check({n: got[n][k] for n in want}, want, 5e-4)
 
 
+def test_a_fast_lag_beside_the_delay_is_resolved():
+    # A lag of 1e-3 s beside a 1 s delay: every delay the input turns a
+    # corner, v'' takes up the lag's cAB = 100 there, and a step that only
+    # resolved the loop's roots put a hump into the delayed input (overshoot
+    # 21.725 % for 21.987 %, settling 12.2218 for 12.2130: hostile finding).
+    # python-control on a Padé(14) model, densely sampled, is the reference.
+    lag = np.polymul([0.001, 1.0], [10.0, 1.0])
+    plant = hinfpi.Plant([1.0], lag, 1.0)
+    kp, ki = 6.0, 1.0
+    n, d = control.pade(1.0, 14)
+    g, c = control.tf([1.0], lag) * control.tf(n, d), control.tf([kp, ki], [1.0, 0.0])
+    t = np.linspace(0.0, 40.0, 800_001)
+    want = measures(
+        t,
+        np.squeeze(control.step_response(control.feedback(c * g, 1), t).outputs),
+        np.squeeze(control.step_response(control.feedback(g, c), t).outputs),
+    )
+    got = measure_pairs(plant, [kp], [ki])
+    # Not the rise time: it falls just after t = τ, where Padé models ring.
+    for name in ("settling_time", "overshoot", "load_peak", "load_recovery_time"):
+        assert got[name][0] == pytest.approx(want[name], rel=1e-5), name
+
+
+def test_a_lag_too_fast_for_any_step_is_refused():
+    # A lag of 1e-6 s beside a 1 s delay needs steps of about 1e-5 s: the
+    # horizon used to be cut at 2e6 of them (2.7 s) and the loop, which
+    # settles in 20.6 s, reported as not settling within 30 s.
+    plant = hinfpi.Plant([1.0], np.polymul([1e-6, 1.0], [3.0, 1.0]), 1.0)
+    with pytest.raises(ArgumentError, match="faster than the delay"):
+        hinfpi.time_sweep(plant, [1.8], [0.3])
+
+
+def test_a_horizon_asked_for_is_neither_cut_nor_passed():
+    # CSTR C2 of the design run (settles in 96.14 s). Steps of t/2e6, made
+    # to divide the delay, were more than the core allows: the horizon was
+    # cut to 88.8 s and the loop reported as not settling.
+    kp, ki = 0.35819871591179236, 0.03246223427806865
+    with pytest.raises(ArgumentError, match="^t: "):
+        measure_pairs(CSTR, [kp], [ki], t=100.0, steps=2_000_000)
+    # A run ends at the first sample at or past t; an exit after t does
+    # not count as settling within it.
+    long, short = (measure_pairs(CSTR, [1.0], [0.05], t=t) for t in (150.0, 75.0))
+    assert 75.0 < long["settling_time"][0] < 75.2
+    assert short["horizon"][0] >= 75.0 and short["settling_time"][0] == np.inf
+
+
 @pytest.mark.parametrize("load", [False, True])
 def test_the_highest_crest_is_found_between_samples(load):
     # Near the stability edge the peaks decay slowly and are each sampled at

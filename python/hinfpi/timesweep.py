@@ -192,14 +192,18 @@ def time_sweep(
         A common horizon. Default: each stable controller's own,
         ``delay + ln(50/band)/|abscissa|`` from its certified abscissa, long
         enough for its slowest mode to fall to band/50, so every stable
-        controller is seen settling.
+        controller is seen settling. A run ends at the first sample at or
+        past `t`; a settling or recovery time past `t` is ``inf`` (not
+        within it).
     band : float
         Relative band of the settling and recovery times, in (0, 1).
     steps : int
         Steps over each horizon, at least; the step also resolves the
         fastest closed-loop root with a residue that matters (0.8 rad per step
         for a unit residue, 1.6 with a delay, longer for smaller residues)
-        and divides the delay.
+        and divides the delay. With a delay it also resolves the plant's
+        own response after the corners the delay brings (a lag far faster
+        than the delay needs steps near its time constant).
     max_horizon : float, optional
         Bound the own horizons: a controller whose slowest mode is slower
         (near the stability boundary) is simulated this long only, and one
@@ -210,6 +214,13 @@ def time_sweep(
     -------
     TimeSweep
         Maps of shape ``(len(ki), len(kp))``.
+
+    Raises
+    ------
+    ArgumentError
+        When a horizon asked for (`t`), or one that the steps of a fast lag
+        beside the delay must cover, needs more steps than the core allows:
+        it is never cut short.
 
     Notes
     -----
