@@ -1317,10 +1317,10 @@ const RESIDUE: f64 = 1e-5;
 /// Radians per step of the fastest relevant root, for a unit residue: a
 /// mode's interpolation error goes as residue·(|z|h)⁶, so `dominant_speed`
 /// weighs each root by residue^(1/6). Without a delay the discretisation is
-/// exact and the segments' error remains, about 1e-6 on the CSTR's rational
-/// part; 1.2 already moved a rise time by 2e-4 (the integrating plant of
-/// tests/test_timesweep.py).
-const ANGLE: f64 = 0.8;
+/// exact and the segments' error remains: at 0.8 a lightly damped loop's
+/// overshoot and rise time were 1.3e-5 and 1.7e-5 off python-control's
+/// (hostile finding), at 0.5 within 1e-6; 1.2 moved a rise time by 2e-4.
+const ANGLE: f64 = 0.5;
 /// The same with a delay, where it also bounds the step against the loop
 /// band. The roots that set it are the chain of delay roots, which decay
 /// within a few delays: the measured times lie within about 2e-9 of a solve

@@ -132,6 +132,22 @@ def test_delay_loops_match_a_fine_rk4(name):
         check({n: got[n][k] for n in want}, want, 5e-4)
 
 
+def test_a_lightly_damped_loop_without_delay_holds_1e_6():
+    # The samples are exact, the quintics between them are not: at 0.8 rad
+    # a step the overshoot and rise time were 1.3e-5 and 1.7e-5 off
+    # (hostile finding). python-control, densely sampled, is the reference.
+    plant, kp, ki = hinfpi.Plant([1.0], [1.0, 0.4, 1.0]), 5.0, 2.0
+    t, yr, yd = control_loop(plant, kp, ki, 20.0, n=2_000_001)
+    want = {
+        "overshoot": (yr.max() - 1.0) * 100.0,
+        "rise_time": crossing(t, yr, 0.9) - crossing(t, yr, 0.1),
+        "load_peak": np.abs(yd).max(),
+    }
+    got = measure_pairs(plant, [kp], [ki])  # its own horizon: steps set by the roots
+    for name, value in want.items():
+        assert got[name][0] == pytest.approx(value, rel=2e-6), name
+
+
 def test_a_fast_lag_beside_the_delay_is_resolved():
     # A lag of 1e-3 s beside a 1 s delay: every delay the input turns a
     # corner, v'' takes up the lag's cAB = 100 there, and a step that only

@@ -199,7 +199,7 @@ def time_sweep(
         Relative band of the settling and recovery times, in (0, 1).
     steps : int
         Steps over each horizon, at least; the step also resolves the
-        fastest closed-loop root with a residue that matters (0.8 rad per step
+        fastest closed-loop root with a residue that matters (0.5 rad per step
         for a unit residue, 1.6 with a delay, longer for smaller residues)
         and divides the delay. With a delay it also resolves the plant's
         own response after the corners the delay brings (a lag far faster
