@@ -113,6 +113,59 @@ def test_iso_j_curves_are_on_the_ellipse_envelope(m):
             assert 1 / rd == pytest.approx(m, rel=1e-6)
 
 
+@pytest.mark.parametrize("name", ["lag3", "resonant", "rhp_zero"])
+@pytest.mark.parametrize("share", [0.0, 0.3])
+def test_iso_j_points_have_slycots_norm(name, share):
+    # Independent check on rational loops: ||S||inf by slycot's Hamiltonian
+    # method at points of the curves, inside the D-region (numpy's roots); at
+    # share > 0 the region's edge cuts through the levels' curves.
+    import control
+
+    from conftest import RATIONAL, numpy_roots
+
+    plant = RATIONAL[name]
+    sigma = share * hinfpi.max_decay(plant).sigma
+    x0, x1, y0, y1 = hinfpi.region(plant, sigma).bounds
+    kp, ki = np.linspace(x0, x1, 60), np.linspace(y0, y1, 60)
+    for m in (1.4, 2.0):
+        curves = hinfpi.iso_j(plant, m, kp, ki, sigma=sigma)
+        assert sum(len(c) for c in curves) > 20
+        pts = np.concatenate(curves)
+        for p, i in pts[:: max(1, len(pts) // 6)]:
+            assert numpy_roots(plant, p, i).real.max() < -sigma
+            loop = control.tf([p, i], [1, 0]) * plant.to_control()
+            ms, _ = control.linfnorm(control.feedback(1, loop), tol=1e-12)
+            assert ms == pytest.approx(m, rel=1e-8)
+
+
+def test_iso_j_covers_the_level_up_to_the_region_edge():
+    # A dead-time plant whose levels meet the sigma region's edge: every point
+    # returned is in the region with J = m (a dense numpy band), and every
+    # crossing of m between neighbours of a 4 times finer admissible grid
+    # lies within 1.5 coarse steps of a returned point.
+    plant = hinfpi.Plant([1.0], [1.0, 0.0], 0.5)
+    sigma = 0.2
+    x0, x1, y0, y1 = hinfpi.region(plant, sigma).bounds
+    kp, ki = np.linspace(x0, x1, 80), np.linspace(y0, y1, 80)
+    step = np.array([kp[1] - kp[0], ki[1] - ki[0]])
+    fine = hinfpi.sweep(plant, np.linspace(x0, x1, 320), np.linspace(y0, y1, 320), sigma=sigma)
+    jf = np.where(fine.admissible, fine.J, np.nan)
+    w = np.geomspace(1e-4, 100, 200_000)
+    g = plant.freqresp(w)
+    for m in (1.3, 1.6, 3.0):
+        pts = np.concatenate(hinfpi.iso_j(plant, m, kp, ki, sigma=sigma))
+        assert hinfpi.contains(plant, pts[:, 0], pts[:, 1], sigma=sigma).all()
+        for p, i in pts[::3]:
+            assert 1 / np.abs(1 + (p + i / (1j * w)) * g).min() == pytest.approx(m, rel=1e-7)
+        r, c = np.nonzero((jf[:, 1:] - m) * (jf[:, :-1] - m) < 0)
+        across = np.column_stack([0.5 * (fine.kp[c] + fine.kp[c + 1]), fine.ki[r]])
+        r, c = np.nonzero((jf[1:] - m) * (jf[:-1] - m) < 0)
+        along = np.column_stack([fine.kp[c], 0.5 * (fine.ki[r] + fine.ki[r + 1])])
+        crossings = np.concatenate([across, along])
+        gap = np.abs((crossings[:, None] - pts[None]) / step).max(axis=2).min(axis=1)
+        assert len(crossings) > 20 and gap.max() < 1.5
+
+
 def test_stability_only_is_a_real_controller_not_zero():
     # At sigma = 0 the infimum of J over a stable plant's stability region is
     # J = 1 at kp = ki = 0, which leaves a root at s = 0; the design reads

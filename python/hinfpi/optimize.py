@@ -476,8 +476,10 @@ def iso_j(
     (kp, ki); ``{J <= m}`` is the intersection of those outsides over the
     band, and its boundary the envelope of the ellipses. It is traced here
     from the sweep over the grid ``kp × ki`` (contour of J at m), then every
-    vertex is moved along the contour's normal onto ``J = m`` by bisection
-    on the exact J (all vertices at once).
+    vertex is moved along the contour's normal onto ``J = m`` (to 1e-10) by
+    a bracketed regula falsi on the exact J (all vertices at once); a vertex
+    whose segment holds no such point of the region is dropped, splitting
+    its curve.
 
     Returns a list of ``(k, 2)`` arrays of (kp, ki).
     """
@@ -493,47 +495,91 @@ def iso_curves(plant: Plant, sw: Sweep, m: float) -> list[NDArray[np.float64]]:
     several levels of one map need one sweep."""
     import contourpy
 
-    sigma, zeta, w1 = sw.sigma, sw.zeta, sw.w1
     big = 10.0 * m
     field = np.where(sw.admissible & np.isfinite(sw.J), sw.J, big)
-    lines = contourpy.contour_generator(sw.kp, sw.ki, field).lines(m)
+    lines = [ln for ln in contourpy.contour_generator(sw.kp, sw.ki, field).lines(m) if len(ln) >= 2]
+    if not lines:
+        return []
     step = np.array([sw.kp[1] - sw.kp[0], sw.ki[1] - sw.ki[0]])
-    out = []
+    # Normals from each polyline's tangents, in grid-step units; the vertices
+    # of every line are then solved together.
+    normals = []
     for line in lines:
-        if len(line) < 2:
-            continue
-        # Normals from the polyline's tangents, in grid-step units.
         tang = np.gradient(line / step, axis=0)
-        normal = np.column_stack([-tang[:, 1], tang[:, 0]])
-        normal /= np.linalg.norm(normal, axis=1, keepdims=True) + 1e-300
-        lo, hi = line - 1.5 * normal * step, line + 1.5 * normal * step
-        j_lo = _j_or_big(plant, lo, sigma, zeta, w1, sw.w, big)
-        j_hi = _j_or_big(plant, hi, sigma, zeta, w1, sw.w, big)
-        ok = (j_lo - m) * (j_hi - m) < 0
-        lo, hi, j_lo = lo[ok], hi[ok], j_lo[ok]
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            below = (_j_or_big(plant, mid, sigma, zeta, w1, sw.w, big) < m) == (j_lo < m)
-            lo = np.where(below[:, None], mid, lo)
-            hi = np.where(below[:, None], hi, mid)
-        pts = 0.5 * (lo + hi)
-        # Where the contour ran along the region's edge (J jumps there, it
-        # does not equal m), the bisection lands on the edge: drop those, and
-        # split the curve at them.
-        on = np.abs(_j_or_big(plant, pts, sigma, zeta, w1, sw.w, big) - m) <= 1e-8 * m
-        for run in np.split(np.arange(len(pts)), np.flatnonzero(~on)):
-            run = run[on[run]]
+        normals.append(np.column_stack([-tang[:, 1], tang[:, 0]]))
+    normal = np.concatenate(normals)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True) + 1e-300
+    mid = np.concatenate(lines)
+    pts, j = _iso_points(plant, sw, m, big, mid - 1.5 * normal * step, mid + 1.5 * normal * step)
+    # Where the contour ran along the region's edge (the field jumps to big
+    # there), J does not reach m on the segment, or reaches it outside the
+    # region: drop those points and split the curve at them.
+    on = np.abs(j - m) <= 1e-8 * m
+    on[on] = contains(plant, pts[on, 0], pts[on, 1], sigma=sw.sigma, zeta=sw.zeta)
+    out = []
+    splits = np.cumsum([len(ln) for ln in lines])[:-1]
+    for p, ok in zip(np.split(pts, splits), np.split(on, splits), strict=True):
+        for run in np.split(np.arange(len(p)), np.flatnonzero(~ok)):
+            run = run[ok[run]]
             if len(run) >= 2:
-                out.append(pts[run])
+                out.append(p[run])
     return out
 
 
-def _j_or_big(
-    plant: Plant, xy: NDArray, sigma: float, zeta: float | None, w1: float, w: NDArray, big: float
-) -> NDArray[np.float64]:
-    """J at each point, `big` outside the D-region (as in the contoured field)."""
-    ok = contains(plant, xy[:, 0], xy[:, 1], sigma=sigma, zeta=zeta)
-    j = np.full(len(xy), big)
-    if ok.any():
-        j[ok] = np.minimum(sensitivity_peak(plant, xy[ok, 0], xy[ok, 1], w1=w1, w=w)[0], big)
-    return j
+#: Most iterations of the iso-J root search (bisection reaches
+#: :data:`ISO_BRACKET` in 47).
+ISO_ITERATIONS = 100
+#: The iso-J search stops when the bracket, as a share of its segment, is below this.
+ISO_BRACKET = 1e-14
+
+
+def _iso_points(
+    plant: Plant, sw: Sweep, m: float, big: float, lo: NDArray, hi: NDArray
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The point of ``J = m`` on each segment ``lo → hi`` and J there (NaN
+    where J - m does not change sign over the segment).
+
+    J is that of the stable loop, whatever the D-region, capped at `big`
+    (inf where unstable): the D-region's edge, where the contoured field
+    jumps, is no edge for it, so a segment across that edge has no sign change
+    unless J = m there. Regula falsi with the Illinois rule on J - m in the
+    segment's parameter, all segments at once, each dropping out when
+    ``|J - m| <= 1e-10 m`` or its bracket is below :data:`ISO_BRACKET` of the
+    segment. J is smooth in the stability region, so a search converges
+    superlinearly, in about ten evaluations where bisection took 40. While an
+    end of the bracket is capped the step is a bisection, as a secant through
+    the flat cap says nothing; so a segment whose sign change is a jump (to
+    an unstable loop, across a real root at s = 0) bisects onto it, where J
+    stays off m."""
+    n = len(lo)
+    both = _j_capped(plant, np.concatenate([lo, hi]), sw.w1, sw.w, big) - m
+    fa, fb = both[:n], both[n:]
+    cap = big - m
+    a, b = np.zeros(n), np.ones(n)
+    pts, f = np.full((n, 2), np.nan), np.full(n, np.nan)
+    live = np.flatnonzero(fa * fb < 0)
+    for _ in range(ISO_ITERATIONS):
+        if not len(live):
+            break
+        al, bl, fal, fbl = a[live], b[live], fa[live], fb[live]
+        bisect = (fal == cap) | (fbl == cap)
+        c = np.where(bisect, 0.5 * (al + bl), (al * fbl - bl * fal) / (fbl - fal))
+        # Rounding can put the secant's root on or past an end: bisect then.
+        c = np.where((c - al) * (c - bl) < 0, c, 0.5 * (al + bl))
+        xc = lo[live] + c[:, None] * (hi[live] - lo[live])
+        fc = _j_capped(plant, xc, sw.w1, sw.w, big) - m
+        pts[live], f[live] = xc, fc
+        # The bracket is [a, b], b the newest point. Illinois: an end kept by
+        # a secant step has its value halved, so that the next secant does
+        # not creep in from one side.
+        swap = fc * fbl < 0
+        a[live] = np.where(swap, bl, al)
+        fa[live] = np.where(swap, fbl, np.where(bisect, fal, 0.5 * fal))
+        b[live], fb[live] = c, fc
+        live = live[(np.abs(fc) > 1e-10 * m) & (np.abs(c - a[live]) > ISO_BRACKET)]
+    return pts, f + m
+
+
+def _j_capped(plant: Plant, xy: NDArray, w1: float, w: NDArray, big: float) -> NDArray[np.float64]:
+    """J at each point, capped at `big` (`big` where the loop is unstable)."""
+    return np.minimum(sensitivity_peak(plant, xy[:, 0], xy[:, 1], w1=w1, w=w)[0], big)
