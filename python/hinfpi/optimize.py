@@ -531,6 +531,10 @@ def iso_curves(plant: Plant, sw: Sweep, m: float) -> list[NDArray[np.float64]]:
 ISO_ITERATIONS = 100
 #: The iso-J search stops when the bracket, as a share of its segment, is below this.
 ISO_BRACKET = 1e-14
+#: ... or below this with an end still capped: J would have to climb from m to
+#: the cap (10 m) within this share of the segment; it is a jump (an unstable
+#: side), with no point of J = m.
+ISO_JUMP = 1e-6
 
 
 def _iso_points(
@@ -549,8 +553,8 @@ def _iso_points(
     superlinearly, in about ten evaluations where bisection took 40. While an
     end of the bracket is capped the step is a bisection, as a secant through
     the flat cap says nothing; so a segment whose sign change is a jump (to
-    an unstable loop, across a real root at s = 0) bisects onto it, where J
-    stays off m."""
+    an unstable loop, across a real root at s = 0) bisects onto it, until
+    :data:`ISO_JUMP`, where J stays off m."""
     n = len(lo)
     both = _j_capped(plant, np.concatenate([lo, hi]), sw.w1, sw.w, big) - m
     fa, fb = both[:n], both[n:]
@@ -576,7 +580,9 @@ def _iso_points(
         a[live] = np.where(swap, bl, al)
         fa[live] = np.where(swap, fbl, np.where(bisect, fal, 0.5 * fal))
         b[live], fb[live] = c, fc
-        live = live[(np.abs(fc) > 1e-10 * m) & (np.abs(c - a[live]) > ISO_BRACKET)]
+        width = np.abs(c - a[live])
+        capped = (fc == cap) | (fa[live] == cap)
+        live = live[(np.abs(fc) > 1e-10 * m) & (width > np.where(capped, ISO_JUMP, ISO_BRACKET))]
     return pts, f + m
 
 
