@@ -116,6 +116,44 @@ def test_measured_settling_contour_follows_the_slider(ex):
     assert f"{math.log(50) / ex.sigma:.3g}" in ex.ax_plane.get_title()
 
 
+def _check_settling_map(ms, full, ts):
+    """`ms` (a SettlingMap) against `full` (every point simulated) at `ts`:
+    equal where simulated, and both sides of every step of its field
+    simulated. Returns the number of points that differ."""
+    got, want = ms.meets(ts), full.meets(ts)
+    sim = ms.simulated
+    np.testing.assert_array_equal(got[sim], want[sim])
+    across = got[:, 1:] != got[:, :-1]
+    along = got[1:] != got[:-1]
+    assert sim[:, 1:][across].all() and sim[:, :-1][across].all()
+    assert sim[1:][along].all() and sim[:-1][along].all()
+    return int(np.sum(got != want))
+
+
+def test_measured_map_is_simulated_wherever_the_contour_runs(ex):
+    # Independently: every controller of the explorer's grid simulated.
+    ms = ex.measured
+    full = hinfpi.time_sweep(ex.plant, ms.kp, ms.ki, max_horizon=ex.max_horizon)
+    for ts in (70.0, 90.0, 130.0, 300.0):
+        # What slipped between the half grid's points is a few points at most.
+        assert _check_settling_map(ms, full, ts) <= 3
+    # The point of the map: not every controller is simulated.
+    assert ms.simulated.mean() < 0.7
+
+
+@pytest.mark.parametrize("shape", [(3, 3), (4, 3), (5, 8), (21, 20)])
+def test_settling_map_on_odd_and_even_grids(shape):
+    from hinfpi.explorer import SettlingMap
+
+    plant = hinfpi.examples.cstr()
+    kp, ki = np.linspace(-0.2, 2.0, shape[1]), np.linspace(0.001, 0.1, shape[0])
+    ms = SettlingMap(plant, kp, ki, max_horizon=1e4)
+    full = hinfpi.time_sweep(plant, kp, ki, max_horizon=1e4)
+    for ts in (70.0, 150.0, 400.0):
+        _check_settling_map(ms, full, ts)
+        assert ms.meets(ts).shape == shape
+
+
 def _fill(ex):
     """The share of each axis of the view that the region's bounding box fills."""
     kp0, kp1, ki0, ki1 = ex.region.bounds

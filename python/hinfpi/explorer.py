@@ -2,7 +2,8 @@
 
 * Left: J over the admissible region for the current σ (with its colour
   bar), the region's boundary, exact iso-J curves and the measured region
-  {settling time ≤ Ts}. The view frames the admissible region, padded, and
+  {settling time ≤ Ts} (simulated at the map's resolution along its edge:
+  :class:`SettlingMap`). The view frames the admissible region, padded, and
   follows it when σ changes.
 * Click a point: a table of its settings (kp, ki, Kc, Ti), J, margins and
   measured responses, its reference and load responses and its Bode
@@ -50,9 +51,9 @@ from .responses import step_response
 from .roots import abscissa, max_decay
 from .specification import specification
 from .sweep import sweep
-from .timesweep import time_sweep
+from .timesweep import measure_pairs
 
-__all__ = ["Explorer", "explore"]
+__all__ = ["Explorer", "SettlingMap", "explore"]
 
 #: The iso-J levels drawn when they fall inside the map's range.
 LEVELS = (1.1, 1.2, 1.3, 1.4, 1.6, 1.8, 2.0, 2.5, 3.0)
@@ -63,6 +64,94 @@ SETTLE = math.log(50.0)
 #: A σ change keeps the view while the region fits in it and fills at least
 #: this share of it on each axis, so that the maps made for it are reused.
 KEEP = 0.5
+
+
+class SettlingMap:
+    """The measured settling time over a frame's grid, simulated where the
+    contour {settling time <= Ts} needs it.
+
+    The half grid (every other point on each axis, and the last) is
+    simulated at once. :meth:`meets` then simulates every point of each cell
+    of the half grid whose simulated points disagree on meeting Ts, until
+    none does; the other points take the value their cell agrees on. So the
+    contour has the grid's full resolution wherever the half grid sees the
+    boundary; a feature that slips between its points (narrower than two
+    steps of the grid) can be missed. Points simulated for one Ts serve every
+    other.
+
+    Attributes
+    ----------
+    kp, ki : ndarray
+        The grid's axes.
+    simulated : ndarray of bool
+        Shape ``(len(ki), len(kp))``: the points simulated so far.
+    """
+
+    def __init__(
+        self, plant: Plant, kp: NDArray[np.float64], ki: NDArray[np.float64], max_horizon: float
+    ) -> None:
+        self.plant, self.kp, self.ki, self.max_horizon = plant, kp, ki, max_horizon
+        shape = (len(ki), len(kp))
+        self.simulated = np.zeros(shape, dtype=bool)
+        self._settling = np.full(shape, np.inf)
+        self._ok = np.zeros(shape, dtype=bool)
+        rows, cols = (np.unique(np.r_[np.arange(0, n, 2), n - 1]) for n in shape)
+        self._simulate(*(a.ravel() for a in np.meshgrid(rows, cols, indexing="ij")))
+
+    def _simulate(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> None:
+        """Simulate the grid points ``(rows[n], cols[n])``."""
+        out = measure_pairs(self.plant, self.kp[cols], self.ki[rows], max_horizon=self.max_horizon)
+        ok = out["stable"]
+        # As TimeSweep.meets: a P controller settles to an offset, not to the setpoint.
+        if self.plant.den[-1] != 0:
+            ok = ok & (self.ki[rows] != 0)
+        self._settling[rows, cols] = out["settling_time"]
+        self._ok[rows, cols] = ok
+        self.simulated[rows, cols] = True
+
+    def meets(self, settling_time: float) -> NDArray[np.bool_]:
+        """Where the loop is stable, settles to the setpoint and its measured
+        settling time is at most `settling_time`, over the grid."""
+        while True:
+            met = self._ok & (self._settling <= settling_time)
+            known = _odd(self.simulated)
+            yes, no = _cell_any(known & _odd(met)), _cell_any(known & ~_odd(met))
+            todo = _cell_points(yes & no, self.simulated.shape) & ~self.simulated
+            if not todo.any():
+                break
+            self._simulate(*np.nonzero(todo))
+        # A point not simulated takes its cell's lower-left corner, a point of
+        # the half grid: every simulated point of its cells agrees with it.
+        lower = [2 * (np.arange(n) // 2) for n in met.shape]
+        return np.where(self.simulated, met, met[np.ix_(*lower)])
+
+
+def _odd(x: NDArray[Any]) -> NDArray[Any]:
+    """`x` with its last row and column repeated where their count is even:
+    the half grid's lines are then every other one, its cells ``[2k, 2k + 2]``."""
+    x = x if len(x) % 2 else np.concatenate([x, x[-1:]])
+    return x if x.shape[1] % 2 else np.concatenate([x, x[:, -1:]], axis=1)
+
+
+def _cell_any(x: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Whether each closed cell of the half grid holds a True of `x` (odd shape)."""
+    r = x[:-1:2] | x[1::2] | x[2::2]
+    return r[:, :-1:2] | r[:, 1::2] | r[:, 2::2]
+
+
+def _cell_points(cells: NDArray[np.bool_], shape: tuple[int, int]) -> NDArray[np.bool_]:
+    """The grid points (of `shape`) of the closed cells marked in `cells`."""
+    k, m = cells.shape
+    r = np.zeros((2 * k + 1, m), dtype=bool)
+    for start in (0, 1, 2):
+        r[start : start + 2 * k : 2] |= cells
+    g = np.zeros((2 * k + 1, 2 * m + 1), dtype=bool)
+    for start in (0, 1, 2):
+        g[:, start : start + 2 * m : 2] |= r
+    # A repeated last line (see _odd) is the grid's last line.
+    g[shape[0] - 1] |= g[-1]
+    g[:, shape[1] - 1] |= g[:, -1]
+    return g[: shape[0], : shape[1]]
 
 
 class Explorer:
@@ -101,7 +190,7 @@ class Explorer:
         self.max_horizon = 10.0 * SETTLE / (0.05 * reach)
         # Per frame, maps that do not depend on σ: the measured responses, and
         # the iso-J curves over the stability region (clipped to each σ's).
-        self._measured: dict[tuple[float, float, float, float], Any] = {}
+        self._measured: dict[tuple[float, float, float, float], SettlingMap] = {}
         self._stable_sweep: dict[tuple[float, float, float, float], Any] = {}
         self._iso_all: dict[tuple[tuple[float, float, float, float], float], list[Any]] = {}
         # The pixels under the plane layer and under the point layer, and the
@@ -339,17 +428,13 @@ class Explorer:
         inside = x0 < kp0 and kp1 < x1 and y0 < ki0 and ki1 < y1
         return inside and kp1 - kp0 >= KEEP * (x1 - x0) and ki1 - ki0 >= KEEP * (y1 - y0)
 
-    def _measured_map(self, kp: NDArray[np.float64], ki: NDArray[np.float64]) -> Any:
-        """The measured responses over the frame. They do not depend on σ: a
-        map made for a frame that holds this one, at least half its size on
-        each axis (so its contour keeps half the resolution), is reused."""
+    def _measured_map(self, kp: NDArray[np.float64], ki: NDArray[np.float64]) -> SettlingMap:
+        """The measured responses over the frame's grid (a :class:`SettlingMap`).
+        They do not depend on σ: one map per frame, its simulations kept for
+        every Ts."""
         assert self.frame is not None
-        x0, x1, y0, y1 = self.frame
-        for (a0, a1, b0, b1), ts in self._measured.items():
-            inside = a0 <= x0 and x1 <= a1 and b0 <= y0 and y1 <= b1
-            if inside and x1 - x0 >= 0.5 * (a1 - a0) and y1 - y0 >= 0.5 * (b1 - b0):
-                return ts
-        self._measured[self.frame] = time_sweep(self.plant, kp, ki, max_horizon=self.max_horizon)
+        if self.frame not in self._measured:
+            self._measured[self.frame] = SettlingMap(self.plant, kp, ki, self.max_horizon)
         return self._measured[self.frame]
 
     def _iso_level(self, m: float) -> list[NDArray[np.float64]]:
@@ -419,8 +504,7 @@ class Explorer:
         if sigma > 0:
             inside = self.measured.meets(ts).astype(float)
             if 0 < inside.sum() < inside.size:
-                ms = self.measured  # its own grid: it may be a larger frame's
-                ax.contour(ms.kp, ms.ki, inside, levels=[0.5], colors="magenta", linewidths=1.5)
+                ax.contour(sw.kp, sw.ki, inside, levels=[0.5], colors="magenta", linewidths=1.5)
         if sw.best is not None:
             mark_best(ax, sw.best.kp, sw.best.ki)
         for p, i in self.added:
