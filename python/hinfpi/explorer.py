@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -191,7 +192,6 @@ class Explorer:
         # Per frame, maps that do not depend on σ: the measured responses, and
         # the iso-J curves over the stability region (clipped to each σ's).
         self._measured: dict[tuple[float, float, float, float], SettlingMap] = {}
-        self._stable_sweep: dict[tuple[float, float, float, float], Any] = {}
         self._iso_all: dict[tuple[tuple[float, float, float, float], float], list[Any]] = {}
         # The pixels under the plane layer and under the point layer, and the
         # canvas size they were taken at (see _on_draw).
@@ -444,12 +444,12 @@ class Explorer:
         assert self.frame is not None
         key = (self.frame, m)
         if key not in self._iso_all:
-            if self.frame not in self._stable_sweep:
-                sw = self.sweep
-                self._stable_sweep[self.frame] = sweep(
-                    self.plant, sw.kp, sw.ki, sigma=0.0, zeta=self.zeta, w1=self.w1
-                )
-            self._iso_all[key] = iso_curves(self.plant, self._stable_sweep[self.frame], m)
+            # The map's J is that of every stable loop, whatever the D-region:
+            # it is the stability region's map with the stable points as its
+            # mask (iso_curves applies the ζ sector, if any, to its points).
+            sw = self.sweep
+            stable = replace(sw, sigma=0.0, admissible=np.isfinite(sw.J), best=None)
+            self._iso_all[key] = iso_curves(self.plant, stable, m)
         curves = self._iso_all[key]
         if not curves or self.sigma == 0:
             return list(curves)
