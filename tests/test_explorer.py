@@ -296,6 +296,54 @@ def test_a_blitted_slider_change_shows_what_a_full_draw_shows(ex):
     assert ex.info["kp"] == pytest.approx(ex.selected[0])
 
 
+def _counting_draws(artists):
+    """Wrap each artist's draw to record its calls; returns the list they go to."""
+    drawn = []
+    for a in artists:
+
+        def draw(renderer, _a=a, _draw=a.draw):
+            drawn.append(_a)
+            _draw(renderer)
+
+        a.draw = draw
+    return drawn
+
+
+def test_a_slider_change_leaves_the_right_hand_panels_alone(ex):
+    _click(ex, 0.6, 0.04)
+    ex.fig.canvas.draw()
+    right = [a for a in ex._point_layer() if a is not ex._mark]
+    drawn = _counting_draws(right)
+    split = int(ex._left.x1)
+    before = _pixels(ex)
+    _blits_only(ex, lambda: ex.slider.set_val(0.95 * ex.sigma))
+    assert not drawn
+    blitted = _pixels(ex)
+    # Rows of the buffer run top down; the right-hand part is untouched.
+    np.testing.assert_array_equal(blitted[:, split:], before[:, split:])
+    assert not np.array_equal(blitted[:, :split], before[:, :split])
+    ex.fig.canvas.draw()
+    np.testing.assert_array_equal(blitted, _pixels(ex))
+    # A click after it restores both parts under the point layer.
+    _blits_only(ex, lambda: _click(ex, 0.62, 0.041))
+    blitted = _pixels(ex)
+    ex.fig.canvas.draw()
+    np.testing.assert_array_equal(blitted, _pixels(ex))
+
+
+def test_a_title_across_the_split_redraws_the_whole_figure(ex):
+    _click(ex, 0.6, 0.04)
+    ex.ax_ref.set_title("x" * 400, fontsize=9)  # wider than its panel, into the plane's part
+    ex.fig.canvas.draw()
+    assert ex.ax_ref.title.get_window_extent().x0 < ex._left.x1
+    drawn = _counting_draws(ex.value_cells)
+    _blits_only(ex, lambda: ex.slider.set_val(0.95 * ex.sigma))
+    assert drawn  # the full blit, which redraws the point layer
+    blitted = _pixels(ex)
+    ex.fig.canvas.draw()
+    np.testing.assert_array_equal(blitted, _pixels(ex))
+
+
 def test_a_saved_explorer_shows_every_layer(ex, tmp_path):
     # The layers are animated artists, which a plain savefig skips; the
     # explorer draws them into every render (docs/screenshots.py saves one).

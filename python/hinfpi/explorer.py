@@ -22,8 +22,9 @@ static figure (the right-hand panels' frames, ticks and labels), then the
 plane layer (the map, its colour bar and the sliders) and then the point layer
 (the marker, the responses, the titles and the table), keeping a copy of the
 pixels under each layer. A click redraws only the point layer over its copy,
-a σ change the plane and point layers (blitting); a full draw happens only
-when a response leaves its panel's limits.
+a σ change the plane layer and the marker, in the figure's left part only
+while the right-hand panels stay clear of it (blitting); a full draw happens
+only when a response leaves its panel's limits.
 """
 
 from __future__ import annotations
@@ -193,10 +194,14 @@ class Explorer:
         # the iso-J curves over the stability region (clipped to each σ's).
         self._measured: dict[tuple[float, float, float, float], SettlingMap] = {}
         self._iso_all: dict[tuple[tuple[float, float, float, float], float], list[Any]] = {}
-        # The pixels under the plane layer and under the point layer, and the
-        # canvas size they were taken at (see _on_draw).
+        # The pixels under the plane layer (all, and the figure's left part up
+        # to the right-hand panels' axes) and under the point layer (regions
+        # restored in turn), and the canvas size they were taken at (see
+        # _on_draw).
         self._under_plane: Any = None
-        self._under_point: Any = None
+        self._under_plane_left: Any = None
+        self._left: Any = None
+        self._under_point: list[Any] = []
         self._size: tuple[int, int] | None = None
         self.fig = plt.figure(figsize=(13, 8), layout="constrained")
         # The bottom strip is the sliders': the layout keeps the axes above it.
@@ -339,15 +344,21 @@ class Explorer:
         """After a full draw (which skips animated artists): add the layers,
         keeping the pixels under each when the renderer can give them (Agg,
         and the Agg-based interactive backends; a vector savefig cannot)."""
+        from matplotlib.transforms import Bbox
+
         r = event.renderer
         keep = hasattr(r, "copy_from_bbox")
         if keep:
             self._under_plane = r.copy_from_bbox(self.fig.bbox)
+            right = (self.ax_table, self.ax_ref, self.ax_load, self.ax_bode)
+            split = math.floor(min(ax.bbox.x0 for ax in right))
+            self._left = Bbox.from_extents(0, 0, split, self.fig.bbox.height)
+            self._under_plane_left = r.copy_from_bbox(self._left)
             self._size = (int(r.width), int(r.height))
         for a in self._plane_layer():
             a.draw(r)
         if keep:
-            self._under_point = r.copy_from_bbox(self.fig.bbox)
+            self._under_point = [r.copy_from_bbox(self.fig.bbox)]
         for a in self._point_layer():
             a.draw(r)
 
@@ -360,16 +371,49 @@ class Explorer:
         if r is None or self._size is None or self._size != (int(r.width), int(r.height)):
             canvas.draw_idle()
             return
+        if plane and self._blit_left(r):
+            return
         if plane:
             r.restore_region(self._under_plane)
             for a in self._plane_layer():
                 a.draw(r)
-            self._under_point = r.copy_from_bbox(self.fig.bbox)
+            self._under_point = [r.copy_from_bbox(self.fig.bbox)]
         else:
-            r.restore_region(self._under_point)
+            for under in self._under_point:
+                r.restore_region(under)
         for a in self._point_layer():
             a.draw(r)
         canvas.blit(self.fig.bbox)
+
+    def _blit_left(self, r: Any) -> bool:
+        """The plane layer's blit in the figure's left part only, up to the
+        right-hand panels' axes, with the point layer's one artist there (the
+        marker): drawing those panels' titles and table costs as much as the
+        plane. Returns False when a layer's text crosses into the other's
+        part; the full blit then restores and redraws everything."""
+        x = self._left.x1
+        # The right-hand point artists keep to their axes, but for the titles.
+        titles = [ax.title for ax in (self.ax_ref, self.ax_load, self.ax_bode)]
+        if any(t.get_text() and t.get_window_extent(r).x0 < x for t in titles):
+            return False
+        r.restore_region(self._under_plane_left)
+        for a in self._plane_layer():
+            a.draw(r)
+        # The layer's rightmost artists are the colour bar's labels; its title
+        # and the sliders' values can stand out of their axes too. The rest
+        # stays inside its axes, left of the colour bar.
+        texts = [self.ax_plane.title, self.slider.valtext, self.ts_slider.valtext]
+        if self.cbar is not None:
+            texts += [self.cbar.ax.yaxis.label, *self.cbar.ax.get_yticklabels()]
+        reach = [a.bbox.x1 for a in self._plane_layer()]
+        reach += [t.get_window_extent(r).x1 for t in texts if t.get_visible() and t.get_text()]
+        if max(reach) >= x - 1:
+            return False
+        self._under_point = [self._under_point[0], r.copy_from_bbox(self._left)]
+        if self._mark is not None:
+            self._mark.draw(r)
+        self.fig.canvas.blit(self._left)
+        return True
 
     # The plane ------------------------------------------------------------
 
