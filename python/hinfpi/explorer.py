@@ -223,7 +223,9 @@ class Explorer:
                 f"sigma = {top:.4g} (Ts = {SETTLE / top:.4g})",
                 stacklevel=3,
             )
-        self.slider = Slider(self.ax_slider, "σ", 0.0, top, valinit=min(sigma, top))
+        # Plain value texts: the sliders' default format is mathtext, parsed
+        # afresh for every new value (7 ms each).
+        self.slider = Slider(self.ax_slider, "σ", 0.0, top, valinit=min(sigma, top), valfmt="%.4g")
         ts_min = SETTLE / top
         ts_max = max(20.0 * ts_min, 1.5 * SETTLE / sigma if sigma > 0 else 0.0)
         self.ts_slider = Slider(
@@ -232,6 +234,7 @@ class Explorer:
             ts_min,
             ts_max,
             valinit=SETTLE / self.slider.val if self.slider.val > 0 else ts_max,
+            valfmt="%.4g",
         )
         for s in (self.slider, self.ts_slider):
             s.drawon = False  # the explorer redraws what a change touches, by blitting
