@@ -141,8 +141,9 @@ def test_measured_map_is_simulated_wherever_the_contour_runs(ex):
     assert ms.simulated.mean() < 0.7
 
 
-@pytest.mark.parametrize("shape", [(3, 3), (4, 3), (5, 8), (21, 20)])
+@pytest.mark.parametrize("shape", [(3, 3), (4, 3), (61, 64), (97, 125)])
 def test_settling_map_on_odd_and_even_grids(shape):
+    # Lattice steps 1, 2 and 2, 3 and 4, odd and even sizes.
     from hinfpi.explorer import SettlingMap
 
     plant = hinfpi.examples.cstr()
@@ -150,7 +151,7 @@ def test_settling_map_on_odd_and_even_grids(shape):
     ms = SettlingMap(plant, kp, ki, max_horizon=1e4)
     full = hinfpi.time_sweep(plant, kp, ki, max_horizon=1e4)
     for ts in (70.0, 150.0, 400.0):
-        _check_settling_map(ms, full, ts)
+        assert _check_settling_map(ms, full, ts) <= 3
         assert ms.meets(ts).shape == shape
 
 

@@ -63,6 +63,11 @@ LEVELS = (1.1, 1.2, 1.3, 1.4, 1.6, 1.8, 2.0, 2.5, 3.0)
 PAD = 0.12
 #: ln(1/band) for the 2 % band: Ts = SETTLE / σ.
 SETTLE = math.log(50.0)
+#: The measured map first simulates a lattice of every n // LATTICE-th point of
+#: an axis of n (see SettlingMap): about 30 lines across the view, which at
+#: the default grid of 120 costs a sixteenth of it, and the contour's
+#: refinement about as much again.
+LATTICE = 30
 #: A σ change keeps the view while the region fits in it and fills at least
 #: this share of it on each axis, so that the maps made for it are reused.
 KEEP = 0.5
@@ -72,14 +77,16 @@ class SettlingMap:
     """The measured settling time over a frame's grid, simulated where the
     contour {settling time <= Ts} needs it.
 
-    The half grid (every other point on each axis, and the last) is
-    simulated at once. :meth:`meets` then simulates every point of each cell
-    of the half grid whose simulated points disagree on meeting Ts, until
-    none does; the other points take the value their cell agrees on. So the
-    contour has the grid's full resolution wherever the half grid sees the
-    boundary; a feature that slips between its points (narrower than two
-    steps of the grid) can be missed. Points simulated for one Ts serve every
-    other.
+    A lattice is simulated at once: every ``n // LATTICE``-th point of an
+    axis of n points (every point below 2 :data:`LATTICE`), and the last. A
+    point not simulated takes the value (meets Ts or not) of the lattice
+    point at the lower left of its lattice cell. :meth:`meets` simulates the
+    closed lattice cells that hold a step of that field (between neighbours
+    on the grid) until every step lies between simulated points: the contour
+    then has the grid's full resolution wherever the lattice sees the
+    boundary. A feature that slips between lattice points, narrower than a
+    lattice cell (about a thirtieth of the view), can be missed. Points
+    simulated for one Ts serve every other.
 
     Attributes
     ----------
@@ -97,8 +104,18 @@ class SettlingMap:
         self.simulated = np.zeros(shape, dtype=bool)
         self._settling = np.full(shape, np.inf)
         self._ok = np.zeros(shape, dtype=bool)
-        rows, cols = (np.unique(np.r_[np.arange(0, n, 2), n - 1]) for n in shape)
-        self._simulate(*(a.ravel() for a in np.meshgrid(rows, cols, indexing="ij")))
+        lines = [np.unique(np.r_[np.arange(0, n, max(1, n // LATTICE)), n - 1]) for n in shape]
+        # Each grid line's lattice cell and the lattice line at its bottom;
+        # and the cell below, which a lattice line closes (else its own).
+        self._cell = [
+            np.searchsorted(c, np.arange(n), "right") - 1 for c, n in zip(lines, shape, strict=True)
+        ]
+        self._lower = [c[k] for c, k in zip(lines, self._cell, strict=True)]
+        self._below = [
+            np.where((c[k] == np.arange(len(k))) & (k > 0), k - 1, k)
+            for c, k in zip(lines, self._cell, strict=True)
+        ]
+        self._simulate(*(a.ravel() for a in np.meshgrid(*lines, indexing="ij")))
 
     def _simulate(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> None:
         """Simulate the grid points ``(rows[n], cols[n])``."""
@@ -116,44 +133,33 @@ class SettlingMap:
         settling time is at most `settling_time`, over the grid."""
         while True:
             met = self._ok & (self._settling <= settling_time)
-            known = _odd(self.simulated)
-            yes, no = _cell_any(known & _odd(met)), _cell_any(known & ~_odd(met))
-            todo = _cell_points(yes & no, self.simulated.shape) & ~self.simulated
+            field = np.where(self.simulated, met, met[np.ix_(*self._lower)])
+            across = field[:, 1:] != field[:, :-1]
+            along = field[1:] != field[:-1]
+            todo = np.zeros_like(field)
+            todo[:, 1:] |= across
+            todo[:, :-1] |= across
+            todo[1:] |= along
+            todo[:-1] |= along
+            todo &= ~self.simulated
             if not todo.any():
-                break
-            self._simulate(*np.nonzero(todo))
-        # A point not simulated takes its cell's lower-left corner, a point of
-        # the half grid: every simulated point of its cells agrees with it.
-        lower = [2 * (np.arange(n) // 2) for n in met.shape]
-        return np.where(self.simulated, met, met[np.ix_(*lower)])
-
-
-def _odd(x: NDArray[Any]) -> NDArray[Any]:
-    """`x` with its last row and column repeated where their count is even:
-    the half grid's lines are then every other one, its cells ``[2k, 2k + 2]``."""
-    x = x if len(x) % 2 else np.concatenate([x, x[-1:]])
-    return x if x.shape[1] % 2 else np.concatenate([x, x[:, -1:]], axis=1)
-
-
-def _cell_any(x: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Whether each closed cell of the half grid holds a True of `x` (odd shape)."""
-    r = x[:-1:2] | x[1::2] | x[2::2]
-    return r[:, :-1:2] | r[:, 1::2] | r[:, 2::2]
-
-
-def _cell_points(cells: NDArray[np.bool_], shape: tuple[int, int]) -> NDArray[np.bool_]:
-    """The grid points (of `shape`) of the closed cells marked in `cells`."""
-    k, m = cells.shape
-    r = np.zeros((2 * k + 1, m), dtype=bool)
-    for start in (0, 1, 2):
-        r[start : start + 2 * k : 2] |= cells
-    g = np.zeros((2 * k + 1, 2 * m + 1), dtype=bool)
-    for start in (0, 1, 2):
-        g[:, start : start + 2 * m : 2] |= r
-    # A repeated last line (see _odd) is the grid's last line.
-    g[shape[0] - 1] |= g[-1]
-    g[:, shape[1] - 1] |= g[:, -1]
-    return g[: shape[0], : shape[1]]
+                return field
+            # Every point of the closed lattice cells (with the lines at their
+            # top and right) that hold those points: a step in a cell says the
+            # boundary crosses it, and the rest of it is as unknown.
+            r, c = np.nonzero(todo)
+            cells = np.zeros((self._cell[0][-1] + 1, self._cell[1][-1] + 1), dtype=bool)
+            pairs = [
+                (a, b)
+                for a in (self._cell[0], self._below[0])
+                for b in (self._cell[1], self._below[1])
+            ]
+            for a, b in pairs:
+                cells[a[r], b[c]] = True
+            closed = np.zeros_like(todo)
+            for a, b in pairs:
+                closed |= cells[np.ix_(a, b)]
+            self._simulate(*np.nonzero(closed & ~self.simulated))
 
 
 class Explorer:
