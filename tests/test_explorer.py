@@ -116,6 +116,45 @@ def test_measured_settling_contour_follows_the_slider(ex):
     assert f"{math.log(50) / ex.sigma:.3g}" in ex.ax_plane.get_title()
 
 
+def _check_settling_map(ms, full, ts):
+    """`ms` (a SettlingMap) against `full` (every point simulated) at `ts`:
+    equal where simulated, and both sides of every step of its field
+    simulated. Returns the number of points that differ."""
+    got, want = ms.meets(ts), full.meets(ts)
+    sim = ms.simulated
+    np.testing.assert_array_equal(got[sim], want[sim])
+    across = got[:, 1:] != got[:, :-1]
+    along = got[1:] != got[:-1]
+    assert sim[:, 1:][across].all() and sim[:, :-1][across].all()
+    assert sim[1:][along].all() and sim[:-1][along].all()
+    return int(np.sum(got != want))
+
+
+def test_measured_map_is_simulated_wherever_the_contour_runs(ex):
+    # Independently: every controller of the explorer's grid simulated.
+    ms = ex.measured
+    full = hinfpi.time_sweep(ex.plant, ms.kp, ms.ki, max_horizon=ex.max_horizon)
+    for ts in (70.0, 90.0, 130.0, 300.0):
+        # What slipped between the half grid's points is a few points at most.
+        assert _check_settling_map(ms, full, ts) <= 3
+    # The point of the map: not every controller is simulated.
+    assert ms.simulated.mean() < 0.7
+
+
+@pytest.mark.parametrize("shape", [(3, 3), (4, 3), (61, 64), (97, 125)])
+def test_settling_map_on_odd_and_even_grids(shape):
+    # Lattice steps 1, 2 and 2, 3 and 4, odd and even sizes.
+    from hinfpi.explorer import SettlingMap
+
+    plant = hinfpi.examples.cstr()
+    kp, ki = np.linspace(-0.2, 2.0, shape[1]), np.linspace(0.001, 0.1, shape[0])
+    ms = SettlingMap(plant, kp, ki, max_horizon=1e4)
+    full = hinfpi.time_sweep(plant, kp, ki, max_horizon=1e4)
+    for ts in (70.0, 150.0, 400.0):
+        assert _check_settling_map(ms, full, ts) <= 3
+        assert ms.meets(ts).shape == shape
+
+
 def _fill(ex):
     """The share of each axis of the view that the region's bounding box fills."""
     kp0, kp1, ki0, ki1 = ex.region.bounds
@@ -256,6 +295,54 @@ def test_a_blitted_slider_change_shows_what_a_full_draw_shows(ex):
     assert "80" in ex.ax_plane.get_title()
     # The table still shows the clicked point, over the new plane.
     assert ex.info["kp"] == pytest.approx(ex.selected[0])
+
+
+def _counting_draws(artists):
+    """Wrap each artist's draw to record its calls; returns the list they go to."""
+    drawn = []
+    for a in artists:
+
+        def draw(renderer, _a=a, _draw=a.draw):
+            drawn.append(_a)
+            _draw(renderer)
+
+        a.draw = draw
+    return drawn
+
+
+def test_a_slider_change_leaves_the_right_hand_panels_alone(ex):
+    _click(ex, 0.6, 0.04)
+    ex.fig.canvas.draw()
+    right = [a for a in ex._point_layer() if a is not ex._mark]
+    drawn = _counting_draws(right)
+    split = int(ex._left.x1)
+    before = _pixels(ex)
+    _blits_only(ex, lambda: ex.slider.set_val(0.95 * ex.sigma))
+    assert not drawn
+    blitted = _pixels(ex)
+    # Rows of the buffer run top down; the right-hand part is untouched.
+    np.testing.assert_array_equal(blitted[:, split:], before[:, split:])
+    assert not np.array_equal(blitted[:, :split], before[:, :split])
+    ex.fig.canvas.draw()
+    np.testing.assert_array_equal(blitted, _pixels(ex))
+    # A click after it restores both parts under the point layer.
+    _blits_only(ex, lambda: _click(ex, 0.62, 0.041))
+    blitted = _pixels(ex)
+    ex.fig.canvas.draw()
+    np.testing.assert_array_equal(blitted, _pixels(ex))
+
+
+def test_a_title_across_the_split_redraws_the_whole_figure(ex):
+    _click(ex, 0.6, 0.04)
+    ex.ax_ref.set_title("x" * 400, fontsize=9)  # wider than its panel, into the plane's part
+    ex.fig.canvas.draw()
+    assert ex.ax_ref.title.get_window_extent().x0 < ex._left.x1
+    drawn = _counting_draws(ex.value_cells)
+    _blits_only(ex, lambda: ex.slider.set_val(0.95 * ex.sigma))
+    assert drawn  # the full blit, which redraws the point layer
+    blitted = _pixels(ex)
+    ex.fig.canvas.draw()
+    np.testing.assert_array_equal(blitted, _pixels(ex))
 
 
 def test_a_saved_explorer_shows_every_layer(ex, tmp_path):

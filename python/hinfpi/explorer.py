@@ -2,7 +2,8 @@
 
 * Left: J over the admissible region for the current σ (with its colour
   bar), the region's boundary, exact iso-J curves and the measured region
-  {settling time ≤ Ts}. The view frames the admissible region, padded, and
+  {settling time ≤ Ts} (simulated at the map's resolution along its edge:
+  :class:`SettlingMap`). The view frames the admissible region, padded, and
   follows it when σ changes.
 * Click a point: a table of its settings (kp, ki, Kc, Ti), J, margins and
   measured responses, its reference and load responses and its Bode
@@ -21,14 +22,16 @@ static figure (the right-hand panels' frames, ticks and labels), then the
 plane layer (the map, its colour bar and the sliders) and then the point layer
 (the marker, the responses, the titles and the table), keeping a copy of the
 pixels under each layer. A click redraws only the point layer over its copy,
-a σ change the plane and point layers (blitting); a full draw happens only
-when a response leaves its panel's limits.
+a σ change the plane layer and the marker, in the figure's left part only
+while the right-hand panels stay clear of it (blitting); a full draw happens
+only when a response leaves its panel's limits.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -50,9 +53,9 @@ from .responses import step_response
 from .roots import abscissa, max_decay
 from .specification import specification
 from .sweep import sweep
-from .timesweep import time_sweep
+from .timesweep import measure_pairs
 
-__all__ = ["Explorer", "explore"]
+__all__ = ["Explorer", "SettlingMap", "explore"]
 
 #: The iso-J levels drawn when they fall inside the map's range.
 LEVELS = (1.1, 1.2, 1.3, 1.4, 1.6, 1.8, 2.0, 2.5, 3.0)
@@ -60,9 +63,103 @@ LEVELS = (1.1, 1.2, 1.3, 1.4, 1.6, 1.8, 2.0, 2.5, 3.0)
 PAD = 0.12
 #: ln(1/band) for the 2 % band: Ts = SETTLE / σ.
 SETTLE = math.log(50.0)
+#: The measured map first simulates a lattice of every n // LATTICE-th point of
+#: an axis of n (see SettlingMap): about 30 lines across the view, which at
+#: the default grid of 120 costs a sixteenth of it, and the contour's
+#: refinement about as much again.
+LATTICE = 30
 #: A σ change keeps the view while the region fits in it and fills at least
 #: this share of it on each axis, so that the maps made for it are reused.
 KEEP = 0.5
+
+
+class SettlingMap:
+    """The measured settling time over a frame's grid, simulated where the
+    contour {settling time <= Ts} needs it.
+
+    A lattice is simulated at once: every ``n // LATTICE``-th point of an
+    axis of n points (every point below 2 :data:`LATTICE`), and the last. A
+    point not simulated takes the value (meets Ts or not) of the lattice
+    point at the lower left of its lattice cell. :meth:`meets` simulates the
+    closed lattice cells that hold a step of that field (between neighbours
+    on the grid) until every step lies between simulated points: the contour
+    then has the grid's full resolution wherever the lattice sees the
+    boundary. A feature that slips between lattice points, narrower than a
+    lattice cell (about a thirtieth of the view), can be missed. Points
+    simulated for one Ts serve every other.
+
+    Attributes
+    ----------
+    kp, ki : ndarray
+        The grid's axes.
+    simulated : ndarray of bool
+        Shape ``(len(ki), len(kp))``: the points simulated so far.
+    """
+
+    def __init__(
+        self, plant: Plant, kp: NDArray[np.float64], ki: NDArray[np.float64], max_horizon: float
+    ) -> None:
+        self.plant, self.kp, self.ki, self.max_horizon = plant, kp, ki, max_horizon
+        shape = (len(ki), len(kp))
+        self.simulated = np.zeros(shape, dtype=bool)
+        self._settling = np.full(shape, np.inf)
+        self._ok = np.zeros(shape, dtype=bool)
+        lines = [np.unique(np.r_[np.arange(0, n, max(1, n // LATTICE)), n - 1]) for n in shape]
+        # Each grid line's lattice cell and the lattice line at its bottom;
+        # and the cell below, which a lattice line closes (else its own).
+        self._cell = [
+            np.searchsorted(c, np.arange(n), "right") - 1 for c, n in zip(lines, shape, strict=True)
+        ]
+        self._lower = [c[k] for c, k in zip(lines, self._cell, strict=True)]
+        self._below = [
+            np.where((c[k] == np.arange(len(k))) & (k > 0), k - 1, k)
+            for c, k in zip(lines, self._cell, strict=True)
+        ]
+        self._simulate(*(a.ravel() for a in np.meshgrid(*lines, indexing="ij")))
+
+    def _simulate(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> None:
+        """Simulate the grid points ``(rows[n], cols[n])``."""
+        out = measure_pairs(self.plant, self.kp[cols], self.ki[rows], max_horizon=self.max_horizon)
+        ok = out["stable"]
+        # As TimeSweep.meets: a P controller settles to an offset, not to the setpoint.
+        if self.plant.den[-1] != 0:
+            ok = ok & (self.ki[rows] != 0)
+        self._settling[rows, cols] = out["settling_time"]
+        self._ok[rows, cols] = ok
+        self.simulated[rows, cols] = True
+
+    def meets(self, settling_time: float) -> NDArray[np.bool_]:
+        """Where the loop is stable, settles to the setpoint and its measured
+        settling time is at most `settling_time`, over the grid."""
+        while True:
+            met = self._ok & (self._settling <= settling_time)
+            field = np.where(self.simulated, met, met[np.ix_(*self._lower)])
+            across = field[:, 1:] != field[:, :-1]
+            along = field[1:] != field[:-1]
+            todo = np.zeros_like(field)
+            todo[:, 1:] |= across
+            todo[:, :-1] |= across
+            todo[1:] |= along
+            todo[:-1] |= along
+            todo &= ~self.simulated
+            if not todo.any():
+                return field
+            # Every point of the closed lattice cells (with the lines at their
+            # top and right) that hold those points: a step in a cell says the
+            # boundary crosses it, and the rest of it is as unknown.
+            r, c = np.nonzero(todo)
+            cells = np.zeros((self._cell[0][-1] + 1, self._cell[1][-1] + 1), dtype=bool)
+            pairs = [
+                (a, b)
+                for a in (self._cell[0], self._below[0])
+                for b in (self._cell[1], self._below[1])
+            ]
+            for a, b in pairs:
+                cells[a[r], b[c]] = True
+            closed = np.zeros_like(todo)
+            for a, b in pairs:
+                closed |= cells[np.ix_(a, b)]
+            self._simulate(*np.nonzero(closed & ~self.simulated))
 
 
 class Explorer:
@@ -101,13 +198,16 @@ class Explorer:
         self.max_horizon = 10.0 * SETTLE / (0.05 * reach)
         # Per frame, maps that do not depend on σ: the measured responses, and
         # the iso-J curves over the stability region (clipped to each σ's).
-        self._measured: dict[tuple[float, float, float, float], Any] = {}
-        self._stable_sweep: dict[tuple[float, float, float, float], Any] = {}
+        self._measured: dict[tuple[float, float, float, float], SettlingMap] = {}
         self._iso_all: dict[tuple[tuple[float, float, float, float], float], list[Any]] = {}
-        # The pixels under the plane layer and under the point layer, and the
-        # canvas size they were taken at (see _on_draw).
+        # The pixels under the plane layer (all, and the figure's left part up
+        # to the right-hand panels' axes) and under the point layer (regions
+        # restored in turn), and the canvas size they were taken at (see
+        # _on_draw).
         self._under_plane: Any = None
-        self._under_point: Any = None
+        self._under_plane_left: Any = None
+        self._left: Any = None
+        self._under_point: list[Any] = []
         self._size: tuple[int, int] | None = None
         self.fig = plt.figure(figsize=(13, 8), layout="constrained")
         # The bottom strip is the sliders': the layout keeps the axes above it.
@@ -129,7 +229,9 @@ class Explorer:
                 f"sigma = {top:.4g} (Ts = {SETTLE / top:.4g})",
                 stacklevel=3,
             )
-        self.slider = Slider(self.ax_slider, "σ", 0.0, top, valinit=min(sigma, top))
+        # Plain value texts: the sliders' default format is mathtext, parsed
+        # afresh for every new value (7 ms each).
+        self.slider = Slider(self.ax_slider, "σ", 0.0, top, valinit=min(sigma, top), valfmt="%.4g")
         ts_min = SETTLE / top
         ts_max = max(20.0 * ts_min, 1.5 * SETTLE / sigma if sigma > 0 else 0.0)
         self.ts_slider = Slider(
@@ -138,6 +240,7 @@ class Explorer:
             ts_min,
             ts_max,
             valinit=SETTLE / self.slider.val if self.slider.val > 0 else ts_max,
+            valfmt="%.4g",
         )
         for s in (self.slider, self.ts_slider):
             s.drawon = False  # the explorer redraws what a change touches, by blitting
@@ -250,15 +353,21 @@ class Explorer:
         """After a full draw (which skips animated artists): add the layers,
         keeping the pixels under each when the renderer can give them (Agg,
         and the Agg-based interactive backends; a vector savefig cannot)."""
+        from matplotlib.transforms import Bbox
+
         r = event.renderer
         keep = hasattr(r, "copy_from_bbox")
         if keep:
             self._under_plane = r.copy_from_bbox(self.fig.bbox)
+            right = (self.ax_table, self.ax_ref, self.ax_load, self.ax_bode)
+            split = math.floor(min(ax.bbox.x0 for ax in right))
+            self._left = Bbox.from_extents(0, 0, split, self.fig.bbox.height)
+            self._under_plane_left = r.copy_from_bbox(self._left)
             self._size = (int(r.width), int(r.height))
         for a in self._plane_layer():
             a.draw(r)
         if keep:
-            self._under_point = r.copy_from_bbox(self.fig.bbox)
+            self._under_point = [r.copy_from_bbox(self.fig.bbox)]
         for a in self._point_layer():
             a.draw(r)
 
@@ -271,16 +380,49 @@ class Explorer:
         if r is None or self._size is None or self._size != (int(r.width), int(r.height)):
             canvas.draw_idle()
             return
+        if plane and self._blit_left(r):
+            return
         if plane:
             r.restore_region(self._under_plane)
             for a in self._plane_layer():
                 a.draw(r)
-            self._under_point = r.copy_from_bbox(self.fig.bbox)
+            self._under_point = [r.copy_from_bbox(self.fig.bbox)]
         else:
-            r.restore_region(self._under_point)
+            for under in self._under_point:
+                r.restore_region(under)
         for a in self._point_layer():
             a.draw(r)
         canvas.blit(self.fig.bbox)
+
+    def _blit_left(self, r: Any) -> bool:
+        """The plane layer's blit in the figure's left part only, up to the
+        right-hand panels' axes, with the point layer's one artist there (the
+        marker): drawing those panels' titles and table costs as much as the
+        plane. Returns False when a layer's text crosses into the other's
+        part; the full blit then restores and redraws everything."""
+        x = self._left.x1
+        # The right-hand point artists keep to their axes, but for the titles.
+        titles = [ax.title for ax in (self.ax_ref, self.ax_load, self.ax_bode)]
+        if any(t.get_text() and t.get_window_extent(r).x0 < x for t in titles):
+            return False
+        r.restore_region(self._under_plane_left)
+        for a in self._plane_layer():
+            a.draw(r)
+        # The layer's rightmost artists are the colour bar's labels; its title
+        # and the sliders' values can stand out of their axes too. The rest
+        # stays inside its axes, left of the colour bar.
+        texts = [self.ax_plane.title, self.slider.valtext, self.ts_slider.valtext]
+        if self.cbar is not None:
+            texts += [self.cbar.ax.yaxis.label, *self.cbar.ax.get_yticklabels()]
+        reach = [a.bbox.x1 for a in self._plane_layer()]
+        reach += [t.get_window_extent(r).x1 for t in texts if t.get_visible() and t.get_text()]
+        if max(reach) >= x - 1:
+            return False
+        self._under_point = [self._under_point[0], r.copy_from_bbox(self._left)]
+        if self._mark is not None:
+            self._mark.draw(r)
+        self.fig.canvas.blit(self._left)
+        return True
 
     # The plane ------------------------------------------------------------
 
@@ -339,17 +481,13 @@ class Explorer:
         inside = x0 < kp0 and kp1 < x1 and y0 < ki0 and ki1 < y1
         return inside and kp1 - kp0 >= KEEP * (x1 - x0) and ki1 - ki0 >= KEEP * (y1 - y0)
 
-    def _measured_map(self, kp: NDArray[np.float64], ki: NDArray[np.float64]) -> Any:
-        """The measured responses over the frame. They do not depend on σ: a
-        map made for a frame that holds this one, at least half its size on
-        each axis (so its contour keeps half the resolution), is reused."""
+    def _measured_map(self, kp: NDArray[np.float64], ki: NDArray[np.float64]) -> SettlingMap:
+        """The measured responses over the frame's grid (a :class:`SettlingMap`).
+        They do not depend on σ: one map per frame, its simulations kept for
+        every Ts."""
         assert self.frame is not None
-        x0, x1, y0, y1 = self.frame
-        for (a0, a1, b0, b1), ts in self._measured.items():
-            inside = a0 <= x0 and x1 <= a1 and b0 <= y0 and y1 <= b1
-            if inside and x1 - x0 >= 0.5 * (a1 - a0) and y1 - y0 >= 0.5 * (b1 - b0):
-                return ts
-        self._measured[self.frame] = time_sweep(self.plant, kp, ki, max_horizon=self.max_horizon)
+        if self.frame not in self._measured:
+            self._measured[self.frame] = SettlingMap(self.plant, kp, ki, self.max_horizon)
         return self._measured[self.frame]
 
     def _iso_level(self, m: float) -> list[NDArray[np.float64]]:
@@ -359,12 +497,12 @@ class Explorer:
         assert self.frame is not None
         key = (self.frame, m)
         if key not in self._iso_all:
-            if self.frame not in self._stable_sweep:
-                sw = self.sweep
-                self._stable_sweep[self.frame] = sweep(
-                    self.plant, sw.kp, sw.ki, sigma=0.0, zeta=self.zeta, w1=self.w1
-                )
-            self._iso_all[key] = iso_curves(self.plant, self._stable_sweep[self.frame], m)
+            # The map's J is that of every stable loop, whatever the D-region:
+            # it is the stability region's map with the stable points as its
+            # mask (iso_curves applies the ζ sector, if any, to its points).
+            sw = self.sweep
+            stable = replace(sw, sigma=0.0, admissible=np.isfinite(sw.J), best=None)
+            self._iso_all[key] = iso_curves(self.plant, stable, m)
         curves = self._iso_all[key]
         if not curves or self.sigma == 0:
             return list(curves)
@@ -419,8 +557,7 @@ class Explorer:
         if sigma > 0:
             inside = self.measured.meets(ts).astype(float)
             if 0 < inside.sum() < inside.size:
-                ms = self.measured  # its own grid: it may be a larger frame's
-                ax.contour(ms.kp, ms.ki, inside, levels=[0.5], colors="magenta", linewidths=1.5)
+                ax.contour(sw.kp, sw.ki, inside, levels=[0.5], colors="magenta", linewidths=1.5)
         if sw.best is not None:
             mark_best(ax, sw.best.kp, sw.best.ki)
         for p, i in self.added:
