@@ -53,7 +53,7 @@ from .responses import step_response
 from .roots import abscissa, max_decay
 from .specification import specification
 from .sweep import sweep
-from .timesweep import measure_pairs
+from .timesweep import measure_pairs, to_setpoint
 
 __all__ = ["Explorer", "SettlingMap", "explore"]
 
@@ -120,10 +120,7 @@ class SettlingMap:
     def _simulate(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> None:
         """Simulate the grid points ``(rows[n], cols[n])``."""
         out = measure_pairs(self.plant, self.kp[cols], self.ki[rows], max_horizon=self.max_horizon)
-        ok = out["stable"]
-        # As TimeSweep.meets: a P controller settles to an offset, not to the setpoint.
-        if self.plant.den[-1] != 0:
-            ok = ok & (self.ki[rows] != 0)
+        ok = out["stable"] & to_setpoint(self.plant, self.ki[rows])
         self._settling[rows, cols] = out["settling_time"]
         self._ok[rows, cols] = ok
         self.simulated[rows, cols] = True

@@ -98,9 +98,7 @@ class TimeSweep:
         A P controller (ki = 0) on a plant without an integrator settles to
         an offset: its settling time is measured against its own final
         value, but it does not meet a settling time for the setpoint."""
-        ok = self.stable.copy()
-        if self.plant.den[-1] != 0:
-            ok &= self.ki[:, None] != 0
+        ok = self.stable & to_setpoint(self.plant, self.ki[:, None])
         if settling_time is not None:
             ok &= self.settling_time <= real_number(settling_time, "settling_time")
         if overshoot is not None:
@@ -139,6 +137,13 @@ def _horizon(value: Any, name: str) -> float | None:
     if not v > 0:
         raise ArgumentError(f"{name}: the horizon must be > 0, got {v}")
     return v
+
+
+def to_setpoint(plant: Plant, ki: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Where a stable loop's output settles to the setpoint: with integral
+    action, or on a plant with an integrator (a P controller on any other
+    settles to an offset)."""
+    return np.asarray(ki != 0) | (plant.den[-1] == 0)
 
 
 def measure_pairs(
