@@ -7,7 +7,6 @@ from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from ._arrays import real_number
 from ._json import dumps, jsonable
@@ -102,6 +101,10 @@ def _t_limit(plant: Plant, kp: float, ki: float, w: float) -> float:
 
 def _roots_of(f: Any, w: np.ndarray, values: np.ndarray) -> list[float]:
     """Zeros of f on the grid's sign changes, refined by Brent."""
+    # Imported here, as everywhere in the package: scipy.optimize is a third
+    # of `import hinfpi` (0.4 s), and a process that only draws needs none.
+    from scipy.optimize import brentq
+
     idx = np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)
     return [brentq(f, w[k], w[k + 1], xtol=1e-14, rtol=1e-13) for k in idx]
 
@@ -208,6 +211,8 @@ def margins(plant: Plant | Family, kp: float | PI, ki: float | None = None) -> M
         def neg_t(x: float) -> float:
             lx = complex(loop_response(plant, kp, ki, x))
             return -abs(lx / (1 + lx))
+
+        from scipy.optimize import minimize_scalar
 
         res = minimize_scalar(
             neg_t, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12 * hi}
