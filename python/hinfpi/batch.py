@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from .catalogue import Catalogue, catalogue
+from .checks import check_executor
 from .controller import TimeUnit
 from .errors import ArgumentError, ArgumentTypeError, HinfpiError
 from .family import Family
@@ -51,18 +52,7 @@ def design_many(
             raise ArgumentTypeError(
                 f"plants[{k}]: must be a hinfpi.Plant or Family, got {type(p).__name__}"
             )
-    context = getattr(executor, "_mp_context", None)
-    if context is not None and context.get_start_method() == "fork":
-        # A forked worker inherits the parent's native thread pool in
-        # whatever state it was (a lock held by a thread that is not copied).
-        raise ArgumentError(
-            "executor: a process pool must start its workers by 'spawn' (or 'forkserver'), "
-            "not 'fork': ProcessPoolExecutor(mp_context=multiprocessing.get_context('spawn'))"
-        )
-    if executor is not None and not isinstance(executor, Executor):
-        raise ArgumentTypeError(
-            f"executor: must be a concurrent.futures.Executor, got {type(executor).__name__}"
-        )
+    executor = check_executor(executor)
     design = functools.partial(catalogue, **kwargs)
     if executor is None:
         return [design(p) for p in plants]

@@ -4,6 +4,7 @@ D-region (sigma, zeta) and the band of J, each error naming its argument."""
 from __future__ import annotations
 
 import math
+from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
@@ -12,7 +13,7 @@ from ._arrays import real_number
 from .errors import ArgumentError, ArgumentTypeError
 from .plant import Plant, plant_frequencies
 
-__all__ = ["check_plant", "check_spec", "check_w1", "MIN_W1"]
+__all__ = ["check_plant", "check_spec", "check_w1", "check_executor", "MIN_W1"]
 
 #: Lowest band edge accepted, as a fraction of the plant's slowest frequency
 #: scale (its smallest pole or zero modulus, or 1/delay): a band that far
@@ -25,6 +26,23 @@ def check_plant(plant: Any) -> Plant:
     if not isinstance(plant, Plant):
         raise ArgumentTypeError(f"plant: must be a hinfpi.Plant, got {type(plant).__name__}")
     return plant
+
+
+def check_executor(executor: Any) -> Executor | None:
+    """An executor to run work on, or None; a process pool must not fork."""
+    context = getattr(executor, "_mp_context", None)
+    if context is not None and context.get_start_method() == "fork":
+        # A forked worker inherits the parent's native thread pool in
+        # whatever state it was (a lock held by a thread that is not copied).
+        raise ArgumentError(
+            "executor: a process pool must start its workers by 'spawn' (or 'forkserver'), "
+            "not 'fork': ProcessPoolExecutor(mp_context=multiprocessing.get_context('spawn'))"
+        )
+    if executor is not None and not isinstance(executor, Executor):
+        raise ArgumentTypeError(
+            f"executor: must be a concurrent.futures.Executor, got {type(executor).__name__}"
+        )
+    return executor
 
 
 def check_spec(sigma: Any, zeta: Any) -> tuple[float, float | None]:
