@@ -10,6 +10,7 @@ reachable decay.
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import sys
@@ -583,5 +584,14 @@ def main(argv: list[str] | None = None) -> int:
         sub.error(str(exc))
 
 
+def run() -> NoReturn:
+    """The ``hinfpi`` program: :func:`main` on the process's arguments, then exit."""
+    code = main()
+    # Exit without the final collection of every module's objects (about
+    # 0.15 s once numpy, scipy and matplotlib are in): the OS takes them back.
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
