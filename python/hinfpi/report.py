@@ -4,13 +4,18 @@ the fit's figure and JSON, which the page opens with."""
 
 from __future__ import annotations
 
+import collections
 import html
+import io
 import math
 import re
+import threading
+from concurrent.futures import Executor, Future
 from pathlib import Path
 from typing import Any
 
 from .catalogue import Catalogue
+from .checks import check_executor
 from .controller import TimeUnit, time_unit_scale
 from .family import Family
 from .identify import Fit
@@ -24,7 +29,7 @@ from .plots import (
     plot_tradeoff,
 )
 
-__all__ = ["write_report", "write_fit", "FIGURES"]
+__all__ = ["write_report", "write_fit", "prepare", "FIGURES"]
 
 #: File stem, function and caption of each figure, in report order.
 FIGURES = (
@@ -89,8 +94,8 @@ def _svg_inline(path: Path, name: str) -> str:
     return re.sub(r'xlink:href="#([^"]+)"', rf'xlink:href="#{name}-\1"', svg)
 
 
-def _save(fig: Any, out: Path, name: str, written: dict[str, Path]) -> None:
-    """`fig` as PNG and SVG, recorded in `written`, then closed.
+def _save(fig: Any, out: Path, name: str) -> None:
+    """`fig` as ``name.png`` and ``name.svg`` in `out`, then closed.
 
     The constrained layout is solved once and then dropped for both files:
     with a layout engine, savefig solves it twice per file (a dry-run draw,
@@ -104,10 +109,83 @@ def _save(fig: Any, out: Path, name: str, written: dict[str, Path]) -> None:
         engine.execute(fig)
         fig.set_layout_engine(None)  # no engine at all: "none" keeps the dry run
     for ext in ("png", "svg"):
-        path = out / f"{name}.{ext}"
-        fig.savefig(path, dpi=DPI)
-        written[f"{name}.{ext}"] = path
+        fig.savefig(out / f"{name}.{ext}", dpi=DPI)
     plt.close(fig)
+
+
+#: The report's figures by name, and the order to draw them in: costliest
+#: first (on the CSTR, bode 0.45 s, region 0.25, reference 0.23, disturbance
+#: 0.18, tradeoff 0.17, criterion 0.13 for both files), so that a worker
+#: sharing them takes the costly ones and this process, which may start
+#: later, the cheap ones.
+_DRAW = {name: draw for name, draw, _ in FIGURES}
+_COSTLIEST_FIRST = ("bode", "region", "reference", "disturbance", "tradeoff", "criterion")
+
+
+def _draw(cat: Catalogue, name: str, out: Path) -> None:
+    """Draw the report's figure `name` and write its PNG and SVG into `out`
+    (run here or on an executor)."""
+    _save(_DRAW[name](cat), out, name)
+
+
+def prepare() -> None:
+    """Get this process ready to draw figures: import matplotlib (0.3 s) and
+    draw one small figure to PNG and SVG with mathematical text, which loads
+    the fonts and builds the mathtext parser (about 0.1 s the first figure
+    would pay otherwise).
+
+    A worker that will draw the report's figures runs it while the catalogue
+    is computed elsewhere (the command line does)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(1, 1))
+    ax.set_xlabel(r"$k_p$")
+    for fmt in ("png", "svg"):
+        fig.savefig(io.BytesIO(), format=fmt, dpi=DPI)
+    plt.close(fig)
+
+
+def _figures(
+    cat: Catalogue, out: Path, names: list[str], executor: Executor | None, fit: Fit | None
+) -> dict[str, Path]:
+    """Draw the figures `names` (costliest first) and the `fit`'s, if any.
+
+    The executor takes figures from the front one at a time, so that none
+    waits in its queue; this process, which draws the fit first and may have
+    matplotlib to import yet, takes them from the back, until they meet.
+    Returns :func:`write_fit`'s files."""
+    left = collections.deque(names)
+    lock = threading.Lock()
+    tasks: list[Future[None]] = []
+
+    def feed(_: object = None) -> None:
+        # Called here first, then by whichever thread completes the last task.
+        if executor is None:
+            return
+        with lock:
+            if not left:
+                return
+            task = executor.submit(_draw, cat, left[0], out)
+            left.popleft()  # only once submitted: else this process draws it
+            tasks.append(task)
+        task.add_done_callback(feed)
+
+    feed()
+    try:
+        written = {} if fit is None else write_fit(fit, out)
+        while True:
+            with lock:
+                if not left:
+                    break
+                name = left.pop()
+            _draw(cat, name, out)
+    except BaseException:
+        with lock:
+            left.clear()  # the executor stops too
+        raise
+    for task in tasks:
+        task.result()
+    return written
 
 
 def write_fit(fit: Fit, out: str | Path) -> dict[str, Path]:
@@ -115,8 +193,8 @@ def write_fit(fit: Fit, out: str | Path) -> dict[str, Path]:
     into ``out`` (created if needed). Returns the paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    written: dict[str, Path] = {}
-    _save(plot_fit(fit), out, "fit", written)
+    _save(plot_fit(fit), out, "fit")
+    written = {f"fit.{ext}": out / f"fit.{ext}" for ext in ("png", "svg")}
     (out / "fit.json").write_text(fit.to_json(), encoding="utf-8")
     written["fit.json"] = out / "fit.json"
     return written
@@ -315,26 +393,53 @@ Ms = {best.margins.ms:.4g}, phase margin
 
 
 def write_report(
-    cat: Catalogue, out: str | Path, time_unit: TimeUnit = "s", fit: Fit | None = None
+    cat: Catalogue,
+    out: str | Path,
+    time_unit: TimeUnit = "s",
+    fit: Fit | None = None,
+    *,
+    executor: Executor | None = None,
 ) -> dict[str, Path]:
     """Write the figures, ``catalogue.json``, ``catalogue.csv`` and
-    ``report.html`` into ``out`` (created if needed); with the `fit` the
-    plant was identified by, also :func:`write_fit`'s files, and the page
-    opens with the fit. Ti and reset rates are written in ``time_unit``
-    ("s" or "min"). Returns the paths."""
+    ``report.html`` into a folder.
+
+    Parameters
+    ----------
+    cat : Catalogue
+        The design to report.
+    out : str or Path
+        The folder, created if needed.
+    time_unit : {"s", "min"}
+        The unit of Ti and of the reset rates.
+    fit : Fit, optional
+        The fit the plant was identified by: :func:`write_fit`'s files are
+        written too, and the page opens with the fit.
+    executor : concurrent.futures.Executor, optional
+        Draws figures one at a time beside this process, which takes every
+        figure the executor has not started: a ``ProcessPoolExecutor`` (by
+        "spawn" or "forkserver") whose workers can write into `out`, best
+        made early and given :func:`prepare` (the command line makes it
+        before computing the catalogue). Each task carries the pickled
+        catalogue. Drawing holds the interpreter: threads do not help. None
+        draws every figure here.
+
+    Returns
+    -------
+    dict of str to Path
+        Every file written, by name.
+    """
     time_unit_scale(time_unit)  # refuse a bad unit before any work
+    executor = check_executor(executor)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    written: dict[str, Path] = {}
-    svgs = {}
-    if fit is not None:
-        written.update(write_fit(fit, out))
-        svgs["fit"] = _svg_inline(out / "fit.svg", "fit")
-    for name, draw, _ in FIGURES:
-        if name == "tradeoff" and cat.family is not None:
-            continue  # a family has no measured map to draw the trade-off from
-        _save(draw(cat), out, name, written)
-        svgs[name] = _svg_inline(out / f"{name}.svg", name)
+    # A family has no measured map to draw the trade-off from.
+    names = [n for n in _COSTLIEST_FIRST if n != "tradeoff" or cat.family is None]
+    written = _figures(cat, out, names, executor, fit)
+    svgs = {} if fit is None else {"fit": _svg_inline(out / "fit.svg", "fit")}
+    for name, _, _ in FIGURES:
+        if name in names:
+            written.update({f"{name}.{ext}": out / f"{name}.{ext}" for ext in ("png", "svg")})
+            svgs[name] = _svg_inline(out / f"{name}.svg", name)
     for name, text in (
         ("catalogue.json", cat.to_json(time_unit)),
         ("catalogue.csv", cat.to_csv(time_unit)),
