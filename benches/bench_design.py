@@ -22,17 +22,22 @@ import time
 
 ARGS = ["design", "--example", "cstr", "--settling-time", "90"]
 
-#: One run in process, timing its parts (the CLI's own steps, by the public API).
+#: One run in process, timing its parts (the CLI's own steps, by the public API:
+#: a worker spawned first gets ready while the catalogue is computed, then
+#: shares the figures).
 BREAKDOWN = """
-import time, sys
+import time, sys, multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 t0 = time.perf_counter()
 import hinfpi
-from hinfpi.report import write_report
+from hinfpi.report import prepare, write_report
 t1 = time.perf_counter()
-cat = hinfpi.catalogue(hinfpi.examples.cstr(), settling_time=90)
-t2 = time.perf_counter()
-write_report(cat, sys.argv[1])
-t3 = time.perf_counter()
+with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool.submit(prepare)
+    cat = hinfpi.catalogue(hinfpi.examples.cstr(), settling_time=90)
+    t2 = time.perf_counter()
+    write_report(cat, sys.argv[1], executor=pool)
+    t3 = time.perf_counter()
 print(f"{(t1 - t0) * 1e3:.0f} {(t2 - t1) * 1e3:.0f} {(t3 - t2) * 1e3:.0f}")
 """
 

@@ -395,9 +395,12 @@ def _n(parser: argparse.ArgumentParser, n: int) -> None:
 
 
 def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     from tqdm import tqdm
 
-    from .report import write_report
+    from .report import prepare, write_report
 
     _n(parser, args.n)
     if args.overshoot is not None and not args.overshoot >= 0:
@@ -415,21 +418,28 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             bars.append(tqdm(total=total, desc="candidates", file=sys.stderr, leave=False))
         bars[0].update(done - bars[0].n)
 
-    cat = catalogue(
-        plant,
-        settling_time=args.settling_time,
-        sigma=args.sigma,
-        overshoot=args.overshoot,
-        zeta=args.zeta,
-        n=args.n,
-        w1=args.w1,
-        placement=args.placement,
-        progress=progress,
-    )
-    for bar in bars:
-        bar.close()
-    unit = args.time_unit
-    files = write_report(cat, out, unit, fit=fit)
+    # The catalogue keeps about one core busy: a worker on another one gets
+    # ready to draw meanwhile (0.7 s: starting, importing hinfpi and
+    # matplotlib), then shares the report's figures with this process, which
+    # halves their 1.5 s (spawned: the core's threads do not survive a fork).
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool.submit(prepare)
+        cat = catalogue(
+            plant,
+            settling_time=args.settling_time,
+            sigma=args.sigma,
+            overshoot=args.overshoot,
+            zeta=args.zeta,
+            n=args.n,
+            w1=args.w1,
+            placement=args.placement,
+            progress=progress,
+        )
+        for bar in bars:
+            bar.close()
+        unit = args.time_unit
+        files = write_report(cat, out, unit, fit=fit, executor=pool)
+        pool.submit(gc.freeze)  # the worker too exits without a final collection (see run)
     if fit is not None:
         _print_fit(fit, args.step_data)
     print(f"{'family' if cat.family else 'plant':<8}{plant}")
