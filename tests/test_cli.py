@@ -69,6 +69,19 @@ def test_design_writes_every_file(report):
     assert "report" in stdout and "best" in stdout
 
 
+def test_figures_shared_with_a_worker_are_the_ones_drawn_here(report, tmp_path):
+    # The command draws half the figures in a spawned worker; written here
+    # alone, every PNG and the tables are the same bytes (SVGs carry
+    # matplotlib's random ids and the date).
+    from hinfpi.report import write_report
+
+    out, _ = report
+    write_report(hinfpi.catalogue(hinfpi.examples.cstr(), settling_time=90), tmp_path)
+    for name in FILES:
+        if not name.endswith((".svg", ".html")):
+            assert (tmp_path / name).read_bytes() == (out / name).read_bytes(), name
+
+
 def test_design_catalogue_reads_back(report):
     out, stdout = report
     data = json.loads((out / "catalogue.json").read_text())

@@ -10,6 +10,7 @@ reachable decay.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import math
 import os
@@ -422,8 +423,16 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     # ready to draw meanwhile (0.7 s: starting, importing hinfpi and
     # matplotlib), then shares the report's figures with this process, which
     # halves their 1.5 s (spawned: the core's threads do not survive a fork).
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-        pool.submit(prepare)
+    # On one core it would only add its start.
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    worker = (
+        ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        if (cores or 1) > 1
+        else contextlib.nullcontext()
+    )
+    with worker as pool:
+        if pool is not None:
+            pool.submit(prepare)
         cat = catalogue(
             plant,
             settling_time=args.settling_time,
@@ -439,7 +448,8 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             bar.close()
         unit = args.time_unit
         files = write_report(cat, out, unit, fit=fit, executor=pool)
-        pool.submit(gc.freeze)  # the worker too exits without a final collection (see run)
+        if pool is not None:
+            pool.submit(gc.freeze)  # the worker too exits without a final collection (see run)
     if fit is not None:
         _print_fit(fit, args.step_data)
     print(f"{'family' if cat.family else 'plant':<8}{plant}")
