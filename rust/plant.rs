@@ -84,26 +84,33 @@ impl Plant {
         Plant::new(&poly::mul(&self.num, &pn), &poly::mul(&self.den, &pd), 0.0)
     }
 
-    /// A frequency scale of the plant: the largest modulus among its poles,
-    /// zeros and 1/delay (at least a small positive floor).
-    pub fn frequency_scale(&self) -> f64 {
-        let mut scale = if self.has_delay() {
-            1.0 / self.delay
-        } else {
-            0.0
-        };
+    /// The plant's time scales as frequencies: the nonzero moduli of its
+    /// poles and zeros, and 1/delay.
+    fn moduli(&self) -> Vec<f64> {
+        let mut out = Vec::new();
+        if self.has_delay() {
+            out.push(1.0 / self.delay);
+        }
         let mut r = Vec::new();
         for p in [&self.num, &self.den] {
             // Aberth with exact zeros split off: nalgebra's Schur iteration
             // does not return on the nilpotent companion matrix of s^k, k >= 3.
             poly::roots(p, &mut r, false);
-            scale = r.iter().map(|z| z.norm()).fold(scale, f64::max);
+            out.extend(r.iter().map(|z| z.norm()).filter(|&m| m > 0.0));
         }
-        if scale > 0.0 {
-            scale
-        } else {
-            1.0
-        }
+        out
+    }
+
+    /// A frequency scale of the plant: the largest of `moduli` (1 when
+    /// there is none).
+    pub fn frequency_scale(&self) -> f64 {
+        self.moduli().into_iter().reduce(f64::max).unwrap_or(1.0)
+    }
+
+    /// The slowest of the plant's scales: the smallest of `moduli` (1 when
+    /// there is none).
+    pub fn slowest_scale(&self) -> f64 {
+        self.moduli().into_iter().reduce(f64::min).unwrap_or(1.0)
     }
 }
 

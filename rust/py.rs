@@ -186,7 +186,7 @@ impl CorePlant {
     /// The D-region's edges in order, as (kind, value, from, to; None:
     /// unbounded), the t = 0 end taken as the region's cells take it.
     fn edges(&self, region: Region) -> PyResult<Vec<EdgeSpan>> {
-        let start = region::EDGE_START * self.0.frequency_scale();
+        let start = region::edge_start(self.0.plant());
         let edges = DRegion::new(region.0, region.1)?.edges(start);
         Ok(edges
             .into_iter()

@@ -46,7 +46,7 @@ impl Boundaries {
         if p.relative_degree() == 0 {
             return Ok(None);
         }
-        let edges = region.edges(crate::region::EDGE_START * plant.frequency_scale());
+        let edges = region.edges(crate::region::edge_start(p));
         let mut boxes = Vec::new();
         for (edge, t0, t1) in edges {
             let Some(t1) = t1.or_else(|| crb_extent(p, edge, &window)) else {

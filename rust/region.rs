@@ -8,9 +8,18 @@ use crate::prepared::Prepared;
 use crate::roots::{RootFinder, Workspace};
 use num_complex::Complex64 as C;
 
-/// Where an edge's t = 0 end is taken, per unit of the plant's frequency
-/// scale: the complex-root boundary only approaches t = 0.
-pub const EDGE_START: f64 = 1e-7;
+/// Where an edge's t = 0 end is taken, per unit of the plant's slowest
+/// scale: the complex-root boundary only approaches t = 0. Per unit of its
+/// fastest, a lag of 1e-5 s beside a 1 s delay and a 3 s lag started the
+/// boundary at t = 1e-2, its end short of the real-root line, and the
+/// stability region came out empty (hostile finding).
+const EDGE_START: f64 = 1e-7;
+
+/// The t of an edge's t = 0 end for `plant` (the cells and the region's
+/// curves take the same).
+pub fn edge_start(plant: &Plant) -> f64 {
+    EDGE_START * plant.slowest_scale()
+}
 
 /// The D-region: Re s < -sigma, and inside the damping sector
 /// -Re s > zeta·|s| when `zeta` is given.
@@ -41,7 +50,7 @@ impl DRegion {
 
     /// The region's edges in order, each with its span of t: (edge, from,
     /// to; None: unbounded). `start` stands for the t = 0 end, which a
-    /// complex-root boundary only approaches (`EDGE_START`).
+    /// complex-root boundary only approaches (`edge_start`).
     pub fn edges(&self, start: f64) -> Vec<(Edge, f64, Option<f64>)> {
         let line = Edge::Line { sigma: self.sigma };
         match self.zeta {

@@ -1274,20 +1274,7 @@ impl LoopBand {
     /// (it was looked for within 1e-3 of it, not found, and taken as
     /// `scale`: a step of 1e-6 beside a 1 s delay).
     fn new(plant: &Plant, scale: f64) -> Self {
-        let mut low = if plant.has_delay() {
-            1.0 / plant.delay()
-        } else {
-            scale
-        };
-        let mut r = Vec::new();
-        for p in [plant.num(), plant.den()] {
-            poly::roots(p, &mut r, false);
-            low = r
-                .iter()
-                .map(|z| z.norm())
-                .filter(|&m| m > 0.0)
-                .fold(low, f64::min);
-        }
+        let low = plant.slowest_scale();
         let decades = (scale / low).log10().max(0.0) + 6.0;
         let points = (20.0 * decades).ceil() as usize;
         let gains = (0..=points)
@@ -1561,21 +1548,21 @@ pub fn time_sweep(
         // if so); a horizon asked for, or one the kinks' step cannot cover,
         // is not.
         if span > MAX_STEPS as f64 * h && (horizon.is_some() || kinked) {
-            let name = if horizon.is_some() {
-                "t"
-            } else {
-                "max_horizon"
+            let (name, what) = match (horizon, cap) {
+                (Some(_), _) => ("t", "the horizon t"),
+                (None, Some(_)) => ("max_horizon", "the horizon"),
+                (None, None) => ("max_horizon", "its own horizon"),
             };
-            let why = if kinked {
-                "for a lag far faster than the delay"
-            } else {
-                "the step asked for, divided into the delay"
+            let why = match (kinked, plant.has_delay()) {
+                (true, _) => "for a lag far faster than the delay",
+                (false, true) => "the step asked for, made to divide the delay",
+                (false, false) => "the step asked for",
             };
             return Err(Error::argument(
                 name,
                 format!(
-                    "(kp, ki) = ({}, {}) needs steps of {h:.3e} ({why}): {span:.4e} is more than \
-                     {MAX_STEPS} of them; pass {name} <= {:.4e}{}",
+                    "(kp, ki) = ({}, {}) needs steps of {h:.3e} ({why}): {what}, {span:.4e}, is \
+                     more than {MAX_STEPS} of them; pass {name} <= {:.4e}{}",
                     kp[i],
                     ki[i],
                     MAX_STEPS as f64 * h,

@@ -84,6 +84,10 @@ HARD = {
     "nmp_fast": Plant([-2.0, 1.0], np.polymul([5.0, 1.0], [0.02, 1.0]), 1.0),
     # an unstable pole with a delay (and a fast lag)
     "unstable": Plant([1.0], np.polymul([1.0, -1.0], [0.05, 1.0]), 0.5),
+    # lags 1e5 and 1e6 times faster than the delay (the stability region came
+    # out empty: its boundary started at 1e-7 of the fast lag's frequency)
+    "stiff_1e5": Plant([1.0], np.polymul([1e-5, 1.0], [3.0, 1.0]), 1.0),
+    "stiff_1e6": Plant([1.0], np.polymul([1e-6, 1.0], [3.0, 1.0]), 1.0),
 }
 
 
@@ -182,6 +186,19 @@ def test_property_abscissa_certified(t_slow, t_fast, delay, kp, ki):
 
 
 # Every reproducer of the truth issue.
+
+
+def test_a_stiff_lag_leaves_the_region_of_the_plant_without_it():
+    # As the lag's time constant goes to 0 the plant tends to the FOPDT
+    # e^{-s}/(3s + 1): so do its stability region and the D-region of σ.
+    fopdt = Plant.fopdt(1.0, 3.0, 1.0)
+    for sigma in (0.0, 0.26):
+        want = np.array(hinfpi.region(fopdt, sigma).bounds)
+        for tf in (1e-5, 1e-6):
+            plant = Plant([1.0], np.polymul([tf, 1.0], [3.0, 1.0]), 1.0)
+            got = np.array(hinfpi.region(plant, sigma).bounds)
+            span = np.repeat(want[1::2] - want[::2], 2)
+            assert np.all(np.abs(got - want) <= 1e-3 * span), (tf, sigma, got, want)
 
 
 def test_fast_lag_beside_a_delay():
