@@ -132,13 +132,17 @@ def _check_settling_map(ms, full, ts):
 
 def test_measured_map_is_simulated_wherever_the_contour_runs(ex):
     # Independently: every controller of the explorer's grid simulated.
+    from hinfpi.explorer import SettlingMap
+
     ms = ex.measured
     full = hinfpi.time_sweep(ex.plant, ms.kp, ms.ki, max_horizon=ex.max_horizon)
     for ts in (70.0, 90.0, 130.0, 300.0):
         # What slipped between the half grid's points is a few points at most.
         assert _check_settling_map(ms, full, ts) <= 3
-    # The point of the map: not every controller is simulated.
-    assert ms.simulated.mean() < 0.7
+    # The point of the map: for one Ts, not every controller is simulated.
+    fresh = SettlingMap(ex.plant, ms.kp, ms.ki, ex.max_horizon)
+    fresh.meets(90.0)
+    assert fresh.simulated.mean() < 0.6
 
 
 @pytest.mark.parametrize("shape", [(3, 3), (4, 3), (61, 64), (97, 125)])
@@ -153,6 +157,36 @@ def test_settling_map_on_odd_and_even_grids(shape):
     for ts in (70.0, 150.0, 400.0):
         assert _check_settling_map(ms, full, ts) <= 3
         assert ms.meets(ts).shape == shape
+
+
+def test_settling_map_finds_a_set_smaller_than_its_lattice_cells():
+    # Near the fastest settling any PI of the grid reaches, {Ts <= spec} is a
+    # blob inside one lattice cell (7 points of 14400 here): no step between
+    # lattice points showed it, and the map said nothing meets (hostile
+    # finding). The full simulation is the reference; an isolated point
+    # (a spike of the valley where Ts jumps) can still slip through.
+    from hinfpi.explorer import SettlingMap
+
+    plant = hinfpi.examples.cstr()
+    kp, ki = np.linspace(-0.45, 2.9, 120), np.linspace(-0.01, 0.12, 120)
+    full = hinfpi.time_sweep(plant, kp, ki, max_horizon=2000.0)
+    fastest = float(np.min(np.where(full.meets(), full.settling_time, np.inf)))
+    ms = SettlingMap(plant, kp, ki, max_horizon=2000.0)
+    for ts in (1.05 * fastest, 1.1 * fastest):
+        got, want = ms.meets(ts), full.meets(ts)
+        # Never a point that does not meet; at most an isolated one missed.
+        assert got.any() and not (got & ~want).any()
+        assert want.sum() - got.sum() <= 1, (ts, want.sum(), got.sum())
+
+
+def test_an_explorer_without_a_measured_map_says_so():
+    # A lag 1e-6 of the delay needs steps the core cannot take over the
+    # explorer's horizon: no magenta contour, and a warning says why.
+    plant = hinfpi.Plant([1.0], np.polymul([1e-6, 1.0], [3.0, 1.0]), 1.0)
+    with pytest.warns(UserWarning, match="no measured settling map"):
+        ex = hinfpi.explore(plant, settling_time=15.0, grid=37, show=False)
+    assert ex.measured.unavailable and not ex.measured.meets(15.0).any()
+    assert "magenta" not in ex.ax_plane.get_title()
 
 
 def _fill(ex):

@@ -68,6 +68,11 @@ SETTLE = math.log(50.0)
 #: the default grid of 120 costs a sixteenth of it, and the contour's
 #: refinement about as much again.
 LATTICE = 30
+#: Lattice cells whose corners settle within this share of Ts are simulated
+#: too (see SettlingMap): a set {settling time <= Ts} smaller than a cell, as
+#: it is when Ts nears the fastest any PI reaches, has no step between
+#: lattice points to show it.
+NEAR = 0.15
 #: A σ change keeps the view while the region fits in it and fills at least
 #: this share of it on each axis, so that the maps made for it are reused.
 KEEP = 0.5
@@ -85,8 +90,11 @@ class SettlingMap:
     on the grid) until every step lies between simulated points: the contour
     then has the grid's full resolution wherever the lattice sees the
     boundary. A feature that slips between lattice points, narrower than a
-    lattice cell (about a thirtieth of the view), can be missed. Points
-    simulated for one Ts serve every other.
+    lattice cell (about a thirtieth of the view), is looked for in the cells
+    whose corners settle within :data:`NEAR` of Ts, and can be missed
+    elsewhere. Points simulated for one Ts serve every other. Where the
+    core cannot simulate the grid within its steps (a lag far faster than
+    the delay), ``unavailable`` says why and nothing meets.
 
     Attributes
     ----------
@@ -94,6 +102,8 @@ class SettlingMap:
         The grid's axes.
     simulated : ndarray of bool
         Shape ``(len(ki), len(kp))``: the points simulated so far.
+    unavailable : str or None
+        Why the map could not be simulated, if so.
     """
 
     def __init__(
@@ -115,11 +125,18 @@ class SettlingMap:
             np.where((c[k] == np.arange(len(k))) & (k > 0), k - 1, k)
             for c, k in zip(lines, self._cell, strict=True)
         ]
+        self.unavailable: str | None = None
         self._simulate(*(a.ravel() for a in np.meshgrid(*lines, indexing="ij")))
 
     def _simulate(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> None:
         """Simulate the grid points ``(rows[n], cols[n])``."""
-        out = measure_pairs(self.plant, self.kp[cols], self.ki[rows], max_horizon=self.max_horizon)
+        try:
+            out = measure_pairs(
+                self.plant, self.kp[cols], self.ki[rows], max_horizon=self.max_horizon
+            )
+        except ArgumentError as exc:  # more steps than the core allows
+            self.unavailable = str(exc)
+            return
         ok = out["stable"] & to_setpoint(self.plant, self.ki[rows])
         self._settling[rows, cols] = out["settling_time"]
         self._ok[rows, cols] = ok
@@ -128,6 +145,8 @@ class SettlingMap:
     def meets(self, settling_time: float) -> NDArray[np.bool_]:
         """Where the loop is stable, settles to the setpoint and its measured
         settling time is at most `settling_time`, over the grid."""
+        if self.unavailable is not None:
+            return np.zeros_like(self.simulated)
         while True:
             met = self._ok & (self._settling <= settling_time)
             field = np.where(self.simulated, met, met[np.ix_(*self._lower)])
@@ -138,6 +157,10 @@ class SettlingMap:
             todo[:, :-1] |= across
             todo[1:] |= along
             todo[:-1] |= along
+            # Where a lattice corner nearly settles in time, a cell may hold
+            # a few points that do.
+            near = self._ok & ~met & (self._settling <= (1.0 + NEAR) * settling_time)
+            todo |= np.where(self.simulated, near, near[np.ix_(*self._lower)])
             todo &= ~self.simulated
             if not todo.any():
                 return field
@@ -157,6 +180,8 @@ class SettlingMap:
             for a, b in pairs:
                 closed |= cells[np.ix_(a, b)]
             self._simulate(*np.nonzero(closed & ~self.simulated))
+            if self.unavailable is not None:
+                return np.zeros_like(self.simulated)
 
 
 class Explorer:
@@ -484,7 +509,10 @@ class Explorer:
         every Ts."""
         assert self.frame is not None
         if self.frame not in self._measured:
-            self._measured[self.frame] = SettlingMap(self.plant, kp, ki, self.max_horizon)
+            ms = SettlingMap(self.plant, kp, ki, self.max_horizon)
+            if ms.unavailable is not None:
+                warnings.warn(f"no measured settling map: {ms.unavailable}", stacklevel=2)
+            self._measured[self.frame] = ms
         return self._measured[self.frame]
 
     def _iso_level(self, m: float) -> list[NDArray[np.float64]]:
@@ -565,6 +593,8 @@ class Explorer:
         label_plane(ax, self.frame)
         ax.set_title(
             f"J over Re s < -{sigma:.4g} (Ts ≈ {ts:.3g}); magenta: measured Ts ≤ {ts:.3g}"
+            if sigma > 0 and self.measured.unavailable is None
+            else f"J over Re s < -{sigma:.4g} (Ts ≈ {ts:.3g})"
             if sigma > 0
             else "J over the stability region"
         )
