@@ -522,11 +522,15 @@ impl Extreme {
     }
 
     /// The chunk's samples (from sample k0) of `sign`·y. The largest
-    /// sample first, then every step whose `Seg::crest_bound` exceeds the
-    /// largest value so far is searched: the crest beside the largest
-    /// sample is not always the highest (nearly equal peaks of a slow
-    /// decay, each sampled at its own phase). The bounds are taken from the
-    /// zipped fields, a Seg made only for the few steps searched.
+    /// sample first, then every step whose bound exceeds the largest value
+    /// so far is searched: the crest beside the largest sample is not
+    /// always the highest (nearly equal peaks of a slow decay, each sampled
+    /// at its own phase). A step's bound is the chord's higher end plus
+    /// what the curve adds to its chord: with D = y1 - y0, y - chord =
+    /// (h y0' - D) B1 + (h y1' - D) B4 + h² (y0'' B2 + y1'' B3) on the
+    /// basis (a straight step is reproduced), |B1|, |B4| ≤ 16/81 and
+    /// |B2|, |B3| ≤ 0.01728, rounded up. It is taken from the fields, a
+    /// Seg made only for the few steps searched.
     fn feed(&mut self, k0: usize, h: f64, sig: &Signal, sign: f64) {
         let mut best = self.value.max(largest(&sig.y, sign));
         let m = sig.y.len().saturating_sub(1);
