@@ -109,6 +109,13 @@ const QUINTIC: [[f64; 6]; 6] = [
     [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
 ];
 
+/// ∫_0^1 of the quintic with these coefficients on the Hermite basis (as
+/// `Seg::basis` orders them).
+#[inline]
+fn integral([p0, m0, a0, a1, m1, p1]: [f64; 6]) -> f64 {
+    (p0 + p1) * 0.5 + (m0 - m1) * 0.1 + (a0 + a1) * (1.0 / 120.0)
+}
+
 /// A step's quintic in θ ∈ [0, 1]: coefficients of θ⁰ … θ⁵.
 #[derive(Debug, Clone, Copy)]
 struct Quintic([f64; 6]);
@@ -321,9 +328,7 @@ impl Seg {
     /// cuts need only CUT_WIDTH.
     fn abs_integral(&self) -> f64 {
         if self.y0 * self.y1 > 0.0 {
-            let [p0, m0, a0, a1, m1, p1] = self.basis();
-            let i = (p0 + p1) * 0.5 + (m0 - m1) * 0.1 + (a0 + a1) * (1.0 / 120.0);
-            return (self.h * i).abs();
+            return (self.h * integral(self.basis())).abs();
         }
         let q = self.quintic();
         // ∫_0^θ of the quintic, by Horner on θ·Σ c_k θ^k/(k+1).
@@ -416,10 +421,10 @@ impl Signal {
         }
         let (y0, d0, e0) = (&self.y[..m], &self.right[..m], &self.right2[..m]);
         let (y1, d1, e1) = (&self.y[1..=m], &self.left[1..=m], &self.left2[1..=m]);
-        let (c1, c2) = (0.1 * h, h * h / 120.0);
+        let h2 = h * h;
         let one_sign = |j: usize| {
             let (a, b) = (y0[j] - fin, y1[j] - fin);
-            let i = (a + b) * 0.5 + (d0[j] - d1[j]) * c1 + (e0[j] + e1[j]) * c2;
+            let i = integral([a, h * d0[j], h2 * e0[j], h2 * e1[j], h * d1[j], b]);
             if a * b > 0.0 {
                 (h * i).abs()
             } else {
@@ -1356,37 +1361,41 @@ impl Kinks {
         }
     }
 
-    /// x(t) from rest under a unit input: the last column of exp([A B; 0 0] t).
-    fn state(&self, t: f64) -> DVector<f64> {
-        let n = self.a.nrows();
-        let mut m = DMatrix::zeros(n + 1, n + 1);
-        m.view_mut((0, 0), (n, n)).copy_from(&self.a);
-        m.view_mut((0, n), (n, 1)).copy_from(&self.b);
-        (m * t).exp().column(n).rows(0, n).into_owned()
-    }
-
+    /// The departure over a step h: x from rest under a unit input at
+    /// eighths of the step, z = [x; 1] stepped by exp([A B; 0 0] h/8).
     fn departure(&self, h: f64) -> f64 {
         let (a, b, c) = (&self.a, &self.b, &self.c);
+        let n = a.nrows();
+        let mut m = DMatrix::zeros(n + 1, n + 1);
+        m.view_mut((0, 0), (n, n)).copy_from(a);
+        m.view_mut((0, n), (n, 1)).copy_from(b);
+        let e = (m * (h / 8.0)).exp();
+        let mut z = DVector::zeros(n + 1);
+        z[n] = 1.0;
+        let xs: Vec<DVector<f64>> = (0..=8)
+            .map(|_| {
+                let x = z.rows(0, n).into_owned();
+                z = &e * &z;
+                x
+            })
+            .collect();
         let y = |x: &DVector<f64>| c.dot(x);
         let slope = |x: &DVector<f64>| c.dot(&(a * x + b));
         let curvature = |x: &DVector<f64>| c.dot(&(a * (a * x + b)));
-        let (x0, x1) = (DVector::zeros(a.nrows()), self.state(h));
+        let (x0, x1) = (&xs[0], &xs[8]);
         let q = Seg {
             t0: 0.0,
             h,
-            y0: y(&x0),
-            d0: slope(&x0),
-            e0: curvature(&x0),
-            y1: y(&x1),
-            d1: slope(&x1),
-            e1: curvature(&x1),
+            y0: y(x0),
+            d0: slope(x0),
+            e0: curvature(x0),
+            y1: y(x1),
+            d1: slope(x1),
+            e1: curvature(x1),
         }
         .quintic();
         (1..8)
-            .map(|k| {
-                let theta = k as f64 / 8.0;
-                (q.at(theta) - y(&self.state(theta * h))).abs()
-            })
+            .map(|k| (q.at(k as f64 / 8.0) - y(&xs[k])).abs())
             .fold(0.0, f64::max)
     }
 
