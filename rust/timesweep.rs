@@ -111,7 +111,7 @@ const QUINTIC: [[f64; 6]; 6] = [
 
 /// ∫_0^1 of the quintic with these coefficients on the Hermite basis (as
 /// `Seg::basis` orders them).
-#[inline]
+#[inline(always)]
 fn integral([p0, m0, a0, a1, m1, p1]: [f64; 6]) -> f64 {
     (p0 + p1) * 0.5 + (m0 - m1) * 0.1 + (a0 + a1) * (1.0 / 120.0)
 }
@@ -331,6 +331,18 @@ impl Seg {
             return (self.h * integral(self.basis())).abs();
         }
         let q = self.quintic();
+        // A quintic whose Bézier control points rise (or fall) throughout
+        // is monotone, and crosses once: no search for its cuts.
+        let [p0, m0, a0, a1, m1, p1] = self.basis();
+        let steps = [
+            m0,
+            m0 + 0.25 * a0,
+            5.0 * (p1 - p0) - 2.0 * (m0 + m1) + 0.25 * (a1 - a0),
+            m1 - 0.25 * a1,
+            m1,
+        ];
+        let monotone = steps.iter().all(|&d| d >= 0.0) || steps.iter().all(|&d| d <= 0.0);
+        let one = (monotone && p0 != 0.0 && p1 != 0.0).then(|| q.newton((0.0, p0), (1.0, p1)));
         // ∫_0^θ of the quintic, by Horner on θ·Σ c_k θ^k/(k+1).
         let primitive = |t: f64| {
             t * (0..6)
@@ -338,7 +350,11 @@ impl Seg {
                 .fold(0.0, |acc, k| acc * t + q.0[k] / (k + 1) as f64)
         };
         let (mut total, mut from) = (0.0, 0.0);
-        for cut in q.cuts().chain([1.0]) {
+        let cuts: &mut dyn Iterator<Item = f64> = match one {
+            Some(t) => &mut [t].into_iter(),
+            None => &mut q.cuts(),
+        };
+        for cut in cuts.chain([1.0]) {
             let at = primitive(cut);
             total += (at - from).abs();
             from = at;
@@ -350,37 +366,56 @@ impl Seg {
 /// Width in θ a cut of ∫|y| at a sign change is found to (see `abs_integral`).
 const CUT_WIDTH: f64 = 1e-8;
 
-/// One sample of a signal: its value, and its first and second derivatives
-/// just after and just before the sample time (they differ at a kink).
-#[derive(Debug, Clone, Copy, Default)]
-struct Point {
-    y: f64,
-    right: f64,
-    left: f64,
-    right2: f64,
-    left2: f64,
+/// One sample of L signals, one per controller simulated together: the
+/// values, and the first and second derivatives just after and just
+/// before the sample time (they differ at a kink).
+#[derive(Debug, Clone, Copy)]
+struct Point<const L: usize> {
+    y: [f64; L],
+    right: [f64; L],
+    left: [f64; L],
+    right2: [f64; L],
+    left2: [f64; L],
 }
 
-/// One sample of the load response and ∫y_d.
-#[derive(Debug, Clone, Copy, Default)]
-struct Sample {
-    load: Point,
-    integral: f64,
+/// One sample of L load responses and their ∫y_d.
+#[derive(Debug, Clone, Copy)]
+struct Sample<const L: usize> {
+    load: Point<L>,
+    integral: [f64; L],
 }
 
-/// A chunk of one signal's samples, field by field: the trackers' passes
-/// over it are plain loops over arrays.
+impl<const L: usize> Sample<L> {
+    fn zero() -> Self {
+        let z = [0.0; L];
+        Sample {
+            load: Point {
+                y: z,
+                right: z,
+                left: z,
+                right2: z,
+                left2: z,
+            },
+            integral: z,
+        }
+    }
+}
+
+/// A chunk of L signals' samples, field by field and, within a field,
+/// lane by lane: the trackers' passes over it are loops over arrays of
+/// lanes, which vectorise across the controllers. Lane l holds `len[l]`
+/// samples (the lanes' horizons differ); past them its fields are not read.
 #[derive(Debug, Default)]
-struct Signal {
-    y: Vec<f64>,
-    right: Vec<f64>,
-    left: Vec<f64>,
-    right2: Vec<f64>,
-    left2: Vec<f64>,
+struct Signal<const L: usize> {
+    y: Vec<[f64; L]>,
+    right: Vec<[f64; L]>,
+    left: Vec<[f64; L]>,
+    right2: Vec<[f64; L]>,
+    left2: Vec<[f64; L]>,
 }
 
-impl Signal {
-    fn fields(&mut self) -> [&mut Vec<f64>; 5] {
+impl<const L: usize> Signal<L> {
+    fn fields(&mut self) -> [&mut Vec<[f64; L]>; 5] {
         [
             &mut self.y,
             &mut self.right,
@@ -391,7 +426,7 @@ impl Signal {
     }
 
     #[inline]
-    fn push(&mut self, p: &Point) {
+    fn push(&mut self, p: &Point<L>) {
         let [y, right, left, right2, left2] = self.fields();
         y.push(p.y);
         right.push(p.right);
@@ -411,68 +446,89 @@ impl Signal {
         self.fields().into_iter().for_each(Vec::clear);
     }
 
-    /// ∫|y - fin| over the chunk's steps (see `Seg::abs_integral`). Steps
-    /// of one sign take the closed form, in four running sums and without a
-    /// branch, so the loop vectorises; the few with a sign change follow.
-    fn abs_integral(&self, k0: usize, h: f64, fin: f64) -> f64 {
-        let m = self.y.len().saturating_sub(1);
-        if m == 0 {
-            return 0.0;
-        }
-        let (y0, d0, e0) = (&self.y[..m], &self.right[..m], &self.right2[..m]);
-        let (y1, d1, e1) = (&self.y[1..=m], &self.left[1..=m], &self.left2[1..=m]);
-        let h2 = h * h;
-        let one_sign = |j: usize| {
-            let (a, b) = (y0[j] - fin, y1[j] - fin);
-            let i = integral([a, h * d0[j], h2 * e0[j], h2 * e1[j], h * d1[j], b]);
-            if a * b > 0.0 {
-                (h * i).abs()
-            } else {
-                0.0
-            }
-        };
-        let mut sums = [0.0; 4];
-        for j in (0..m - m % 4).step_by(4) {
-            for (l, s) in sums.iter_mut().enumerate() {
-                *s += one_sign(j + l);
-            }
-        }
-        for j in m - m % 4..m {
-            sums[0] += one_sign(j);
-        }
-        let crossing = (0..m)
-            .filter(|&j| (y0[j] - fin) * (y1[j] - fin) <= 0.0)
-            .map(|j| self.seg(j + 1, k0, h).shifted(fin).abs_integral())
-            .sum::<f64>();
-        (sums[0] + sums[1]) + (sums[2] + sums[3]) + crossing
+    /// The fields, each cut to the chunk's length, so indexing below it
+    /// needs no check.
+    #[inline(always)]
+    fn views(&self) -> [&[[f64; L]]; 5] {
+        let n = self.y.len();
+        [
+            &self.y[..n],
+            &self.right[..n],
+            &self.left[..n],
+            &self.right2[..n],
+            &self.left2[..n],
+        ]
     }
 
-    /// Step j, from sample j - 1 to sample j, of a chunk from sample k0.
+    /// ∫|y - fin| over each lane's steps (see `Seg::abs_integral`). Steps
+    /// of one sign take the closed form, across the lanes and without a
+    /// branch, so the loop vectorises; the few with a sign change follow,
+    /// lane by lane.
+    #[inline(always)]
+    fn abs_integral(&self, k0: usize, h: f64, fin: [f64; L], len: [usize; L]) -> [f64; L] {
+        let [y, right, left, right2, left2] = self.views();
+        let h2 = h * h;
+        let (mut sums, mut crossing) = ([0.0; L], [0.0; L]);
+        let end = len.map(|n| n as f64);
+        // Blocks of 64 steps: the steps with a sign change are marked in
+        // each lane's bits of the block, and taken after it.
+        for start in (1..y.len()).step_by(64) {
+            let stop = y.len().min(start + 64);
+            let mut marks = [0u64; L];
+            for j in start..stop {
+                let (y0, d0, e0) = (&y[j - 1], &right[j - 1], &right2[j - 1]);
+                let (y1, d1, e1) = (&y[j], &left[j], &left2[j]);
+                let (at, bit) = (j as f64, (j - start) as u64);
+                for l in 0..L {
+                    let (a, b) = (y0[l] - fin[l], y1[l] - fin[l]);
+                    // `integral`, written out: the lanes' arithmetic vectorises.
+                    let i = (a + b) * 0.5
+                        + (h * d0[l] - h * d1[l]) * 0.1
+                        + (h2 * e0[l] + h2 * e1[l]) * (1.0 / 120.0);
+                    let valid = at < end[l];
+                    sums[l] += masked((h * i).abs(), (a * b > 0.0) & valid);
+                    marks[l] |= u64::from((a * b <= 0.0) & valid) << bit;
+                }
+            }
+            for l in 0..L {
+                let mut bits = marks[l];
+                while bits != 0 {
+                    let j = start + bits.trailing_zeros() as usize;
+                    crossing[l] += self.seg(j, k0, h, l).shifted(fin[l]).abs_integral();
+                    bits &= bits - 1;
+                }
+            }
+        }
+        std::array::from_fn(|l| sums[l] + crossing[l])
+    }
+
+    /// Lane l's step j, from sample j - 1 to sample j, of a chunk from
+    /// sample k0.
     #[inline]
-    fn seg(&self, j: usize, k0: usize, h: f64) -> Seg {
+    fn seg(&self, j: usize, k0: usize, h: f64, l: usize) -> Seg {
         Seg {
             t0: (k0 + j - 1) as f64 * h,
             h,
-            y0: self.y[j - 1],
-            d0: self.right[j - 1],
-            e0: self.right2[j - 1],
-            y1: self.y[j],
-            d1: self.left[j],
-            e1: self.left2[j],
+            y0: self.y[j - 1][l],
+            d0: self.right[j - 1][l],
+            e0: self.right2[j - 1][l],
+            y1: self.y[j][l],
+            d1: self.left[j][l],
+            e1: self.left2[j][l],
         }
     }
 }
 
-/// A chunk of the load response and ∫y_d.
+/// A chunk of L load responses and their ∫y_d.
 #[derive(Debug, Default)]
-struct Chunk {
-    load: Signal,
-    integral: Vec<f64>,
+struct Chunk<const L: usize> {
+    load: Signal<L>,
+    integral: Vec<[f64; L]>,
 }
 
-impl Chunk {
+impl<const L: usize> Chunk<L> {
     #[inline]
-    fn push(&mut self, s: &Sample) {
+    fn push(&mut self, s: &Sample<L>) {
         self.load.push(&s.load);
         self.integral.push(s.integral);
     }
@@ -492,225 +548,307 @@ impl Chunk {
     }
 }
 
-/// The largest of sign·y (−∞ for none), in four running maxima so the
-/// loop vectorises (one running maximum waits on each comparison).
-fn largest(y: &[f64], sign: f64) -> f64 {
-    let mut m = [f64::NEG_INFINITY; 4];
-    let mut quads = y.chunks_exact(4);
-    for q in &mut quads {
-        for (m, &v) in m.iter_mut().zip(q) {
-            if sign * v > *m {
-                *m = sign * v;
+/// x where `on`, else 0, without a branch (a select in a loop over lanes
+/// can become one, and the loop no longer vectorises).
+#[inline(always)]
+fn masked(x: f64, on: bool) -> f64 {
+    f64::from_bits(x.to_bits() & u64::from(on).wrapping_neg())
+}
+
+/// What a signal's crest is: its highest value (the overshoot), or its
+/// largest magnitude (the load's peak).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Crest {
+    Top,
+    Magnitude,
+}
+
+/// The crest of L signals, refined between samples on the quintics.
+#[derive(Debug, Clone, Copy)]
+struct Extreme<const L: usize> {
+    crest: Crest,
+    value: [f64; L],
+}
+
+impl<const L: usize> Extreme<L> {
+    fn new(crest: Crest) -> Self {
+        Extreme {
+            crest,
+            value: [f64::NEG_INFINITY; L],
+        }
+    }
+
+    #[inline(always)]
+    fn feed(&mut self, k0: usize, h: f64, sig: &Signal<L>, len: [usize; L]) {
+        match self.crest {
+            Crest::Top => self.feed_with::<false>(k0, h, sig, len),
+            Crest::Magnitude => self.feed_with::<true>(k0, h, sig, len),
+        }
+    }
+
+    /// The chunk's samples (from sample k0) of y, or of |y| (MAGNITUDE). The largest sample first, then every step whose bound
+    /// exceeds the largest value so far is searched: the crest beside the
+    /// largest sample is not always the highest (nearly equal peaks of a
+    /// slow decay, each sampled at its own phase). A step's bound is the
+    /// chord's larger end (in magnitude, for |y|) plus what the curve adds to its chord: with
+    /// D = y1 - y0, y - chord = (h y0' - D) B1 + (h y1' - D) B4 +
+    /// h² (y0'' B2 + y1'' B3) on the basis (a straight step is reproduced),
+    /// |B1|, |B4| ≤ 16/81 and |B2|, |B3| ≤ 0.01728, rounded up. It is taken
+    /// from the fields across the lanes, a Seg made only for the few steps
+    /// searched.
+    #[inline(always)]
+    fn feed_with<const MAGNITUDE: bool>(
+        &mut self,
+        k0: usize,
+        h: f64,
+        sig: &Signal<L>,
+        len: [usize; L],
+    ) {
+        let [y, right, left, right2, left2] = sig.views();
+        let n = y.len();
+        let mut best = self.value;
+        let end = len.map(|n| n as f64);
+        for (j, v) in y.iter().enumerate() {
+            let at = j as f64;
+            for l in 0..L {
+                let x = if MAGNITUDE { v[l].abs() } else { v[l] };
+                best[l] = if (at < end[l]) & (x > best[l]) {
+                    x
+                } else {
+                    best[l]
+                };
             }
         }
-    }
-    for &v in quads.remainder() {
-        if sign * v > m[0] {
-            m[0] = sign * v;
-        }
-    }
-    m.into_iter()
-        .fold(f64::NEG_INFINITY, |a, b| if b > a { b } else { a })
-}
-
-/// The largest value of a signal, refined between samples on the quintics.
-#[derive(Debug, Clone, Copy)]
-struct Extreme {
-    value: f64,
-}
-
-impl Extreme {
-    fn new() -> Self {
-        Extreme {
-            value: f64::NEG_INFINITY,
-        }
-    }
-
-    /// The chunk's samples (from sample k0) of `sign`·y. The largest
-    /// sample first, then every step whose bound exceeds the largest value
-    /// so far is searched: the crest beside the largest sample is not
-    /// always the highest (nearly equal peaks of a slow decay, each sampled
-    /// at its own phase). A step's bound is the chord's higher end plus
-    /// what the curve adds to its chord: with D = y1 - y0, y - chord =
-    /// (h y0' - D) B1 + (h y1' - D) B4 + h² (y0'' B2 + y1'' B3) on the
-    /// basis (a straight step is reproduced), |B1|, |B4| ≤ 16/81 and
-    /// |B2|, |B3| ≤ 0.01728, rounded up. It is taken from the fields, a
-    /// Seg made only for the few steps searched.
-    fn feed(&mut self, k0: usize, h: f64, sig: &Signal, sign: f64) {
-        let mut best = self.value.max(largest(&sig.y, sign));
-        let m = sig.y.len().saturating_sub(1);
-        let (y0, d0, e0) = (&sig.y[..m], &sig.right[..m], &sig.right2[..m]);
-        let (y1, d1, e1) = (&sig.y[1..=m], &sig.left[1..=m], &sig.left2[1..=m]);
         let h2 = h * h;
-        let bound = |j: usize| {
-            let (p0, p1) = (sign * y0[j], sign * y1[j]);
-            let d = p1 - p0;
-            let bend = (sign * h * d0[j] - d).abs() + (sign * h * d1[j] - d).abs();
-            let curve = h2 * (e0[j].abs() + e1[j].abs());
-            let b = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
-            b + 1e-12 * b.abs()
-        };
         // A block's bounds without a branch (the loop vectorises), then its
         // steps only if one of them may pass the best.
+        // Lane l's bound on step j (-inf past its samples).
+        let bound = |j: usize, l: usize| {
+            let (y0, y1) = (y[j - 1][l], y[j][l]);
+            let d = y1 - y0;
+            let bend = (h * right[j - 1][l] - d).abs() + (h * left[j][l] - d).abs();
+            let curve = h2 * (right2[j - 1][l].abs() + left2[j][l].abs());
+            let (p0, p1) = if MAGNITUDE {
+                (y0.abs(), y1.abs())
+            } else {
+                (y0, y1)
+            };
+            let v = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
+            if (j as f64) < end[l] {
+                v + 1e-12 * v.abs()
+            } else {
+                f64::NEG_INFINITY
+            }
+        };
         const BLOCK: usize = 16;
-        let mut bounds = [f64::NEG_INFINITY; BLOCK];
-        for start in (0..m).step_by(BLOCK) {
-            let len = BLOCK.min(m - start);
-            for (i, b) in bounds[..len].iter_mut().enumerate() {
-                *b = bound(start + i);
+        for start in (1..n).step_by(BLOCK) {
+            let stop = n.min(start + BLOCK);
+            let mut top = [f64::NEG_INFINITY; L];
+            for j in start..stop {
+                let (y0, d0, e0) = (&y[j - 1], &right[j - 1], &right2[j - 1]);
+                let (y1, d1, e1) = (&y[j], &left[j], &left2[j]);
+                let at = j as f64;
+                for l in 0..L {
+                    let d = y1[l] - y0[l];
+                    let bend = (h * d0[l] - d).abs() + (h * d1[l] - d).abs();
+                    let curve = h2 * (e0[l].abs() + e1[l].abs());
+                    let (p0, p1) = if MAGNITUDE {
+                        (y0[l].abs(), y1[l].abs())
+                    } else {
+                        (y0[l], y1[l])
+                    };
+                    let v = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
+                    let v = v + 1e-12 * v.abs();
+                    top[l] = if (at < end[l]) & (v > top[l]) {
+                        v
+                    } else {
+                        top[l]
+                    };
+                }
             }
-            if largest(&bounds[..len], 1.0) <= best {
-                continue;
-            }
-            for (i, &b) in bounds[..len].iter().enumerate() {
-                if b > best {
-                    let s = sig.seg(start + i + 1, k0, h);
-                    let s = if sign > 0.0 { s } else { s.negated() };
-                    best = best.max(s.max());
+            for l in 0..L {
+                if top[l] <= best[l] {
+                    continue;
+                }
+                for j in start..stop {
+                    if bound(j, l) > best[l] {
+                        let s = sig.seg(j, k0, h, l);
+                        let m = if MAGNITUDE {
+                            s.max().max(s.negated().max())
+                        } else {
+                            s.max()
+                        };
+                        best[l] = best[l].max(m);
+                    }
                 }
             }
         }
         self.value = best;
     }
-
-    /// The largest value.
-    fn refined(&self) -> f64 {
-        self.value
-    }
 }
 
-/// A signal's measures, taken a chunk of samples at a time: a scan over
+/// L signals' measures, taken a chunk of samples at a time: a scan over
 /// samples is cheap, and the quintics are built only where a measure needs
-/// them (exits, extrema, sign changes of the error).
+/// them (exits, crests, sign changes of the error).
 #[derive(Debug, Clone, Copy)]
-struct Tracker {
-    /// Final value and band half-width (None: `band` times the running
-    /// peak of |y| refined between samples, the load's recovery).
-    fin: f64,
-    lim: Option<f64>,
+struct Tracker<const L: usize> {
+    /// Final values and band half-widths (None: `band` times the crest,
+    /// the largest |y| refined between samples, the load's recovery).
+    fin: [f64; L],
+    lim: Option<[f64; L]>,
     band: f64,
     h: f64,
     /// The rise time's levels (10 % and 90 %), if measured.
     levels: Option<[f64; 2]>,
-    /// Track the minimum as well (for the peak of |y|).
-    two_sided: bool,
-    hi: Extreme,
-    lo: Extreme,
-    /// The step of the last exit from the band, and where in it the
-    /// signal was last out (0, or an extremum between in-band samples).
-    out_seg: Option<(Seg, f64)>,
-    out_at_end: bool,
-    abs_err: f64,
-    rise: [f64; 2],
+    crest: Extreme<L>,
+    /// The step of each lane's last exit from the band, and where in it
+    /// the signal was last out (0, or an extremum between in-band samples).
+    out_seg: [Option<(Seg, f64)>; L],
+    out_at_end: [bool; L],
+    abs_err: [f64; L],
+    rise: [[f64; 2]; L],
 }
 
-impl Tracker {
-    fn new(fin: f64, lim: Option<f64>, band: f64, h: f64) -> Self {
+impl<const L: usize> Tracker<L> {
+    fn new(fin: [f64; L], lim: Option<[f64; L]>, band: f64, h: f64, crest: Crest) -> Self {
         Tracker {
             fin,
             lim,
             band,
             h,
             levels: None,
-            two_sided: false,
-            hi: Extreme::new(),
-            lo: Extreme::new(),
-            out_seg: None,
-            out_at_end: false,
-            abs_err: 0.0,
-            rise: [f64::NAN; 2],
+            crest: Extreme::new(crest),
+            out_seg: [None; L],
+            out_at_end: [false; L],
+            abs_err: [0.0; L],
+            rise: [[f64::NAN; 2]; L],
         }
     }
 
-    fn limit(&self) -> f64 {
-        self.lim.unwrap_or_else(|| self.band * self.refined_peak())
+    fn limit(&self) -> [f64; L] {
+        self.lim
+            .unwrap_or_else(|| self.crest.value.map(|c| self.band * c))
     }
 
     /// Samples k0, k0 + 1, …: sample 0 of `sig` is the previous chunk's
-    /// last (or sample 0), so the chunk holds the steps k0 + 1 ..= k0 + len - 1.
-    fn feed(&mut self, k0: usize, sig: &Signal) {
-        let (fin, h, n) = (self.fin, self.h, sig.y.len());
-        let seg = |j: usize| sig.seg(j, k0, h);
-        self.hi.feed(k0, h, sig, 1.0);
-        if self.two_sided {
-            self.lo.feed(k0, h, sig, -1.0);
-        }
-        // With a running limit, the chunk is judged by its peak at the end,
-        // as the exit is found: a new peak lies out of the band, so the last
-        // exit comes after it, where the running limit is that peak's.
+    /// last (or sample 0), so lane l's chunk holds the steps k0 + 1 ..=
+    /// k0 + len[l] - 1.
+    #[inline(always)]
+    fn feed(&mut self, k0: usize, sig: &Signal<L>, len: [usize; L]) {
+        let (fin, h) = (self.fin, self.h);
+        self.crest.feed(k0, h, sig, len);
+        // With a running limit, the chunk is judged by its crest at the
+        // end, as the exit is found: a new crest lies out of the band, so
+        // the last exit comes after it, where the running limit is its.
         let lim = self.limit();
+        let [y, right, left, right2, left2] = sig.views();
         if k0 == 0 {
-            self.out_at_end = (sig.y[0] - fin).abs() > lim;
+            for l in 0..L {
+                self.out_at_end[l] = len[l] > 0 && (y[0][l] - fin[l]).abs() > lim[l];
+            }
         }
-        // The last exit is the chunk's latest event, found backwards. After
-        // the last sample out (sample 0 as the previous chunk judged it)
-        // comes the step back into the band, then steps with both ends in
-        // it, where a peak between the samples may leave it: the latest such
-        // peak is the exit, else that step back.
-        let last_out = (1..n)
-            .rev()
-            .find(|&j| (sig.y[j] - fin).abs() > lim)
-            .or(self.out_at_end.then_some(0));
-        let inside = last_out.map_or(1, |j| j + 2);
-        let peak = (inside..n).rev().find_map(|k| {
-            // Most extrema in the band are far inside it.
-            if sig.right[k - 1] * sig.left[k] >= 0.0 {
-                return None;
+        // The last exit is the chunk's latest event. After the last sample
+        // out (sample 0 as the previous chunk judged it) comes the step
+        // back into the band, then steps with both ends in it, where a peak
+        // between the samples may leave it: the latest such peak is the
+        // exit, else that step back. One pass across the lanes finds the
+        // last sample out and the latest step that may peak out of the band
+        // (its slope changes sign and its bound, as `Seg::bound`, passes the
+        // limit: most extrema in the band are far inside it), each step
+        // index as a float, so the pass is one of floats and vectorises.
+        let (mut last, mut latest) = ([0.0; L], [0.0; L]);
+        let (slope, curve) = (0.2 * h, 0.0175 * h * h);
+        let end = len.map(|n| n as f64);
+        for j in 1..y.len() {
+            let at = j as f64;
+            let (y0, d0, e0) = (&y[j - 1], &right[j - 1], &right2[j - 1]);
+            let (y1, d1, e1) = (&y[j], &left[j], &left2[j]);
+            for l in 0..L {
+                let (a, b) = ((y0[l] - fin[l]).abs(), (y1[l] - fin[l]).abs());
+                let bound = if a > b { a } else { b }
+                    + slope * (d0[l].abs() + d1[l].abs())
+                    + curve * (e0[l].abs() + e1[l].abs());
+                // Without a branch: the lanes' arithmetic vectorises.
+                let valid = at < end[l];
+                let out = valid & (b > lim[l]);
+                // Looser than the test below, which it only narrows.
+                let turns = valid & (d0[l] * d1[l] < 0.0) & (bound * (1.0 + 2e-12) > lim[l]);
+                last[l] = if out { at } else { last[l] };
+                latest[l] = if turns { at } else { latest[l] };
             }
-            let s = seg(k);
-            let dev = s.shifted(fin);
-            if dev.bound() * (1.0 + 1e-12) <= lim {
-                return None;
+        }
+        for l in 0..L {
+            let n = len[l];
+            if n < 2 {
+                continue;
             }
-            let (theta, v) = if s.d0 > 0.0 {
-                dev.argmax()
+            let last_out = if last[l] > 0.0 {
+                Some(last[l] as usize)
             } else {
-                dev.negated().argmax()
+                self.out_at_end[l].then_some(0)
             };
-            (v > lim).then_some((s, theta))
-        });
-        match (peak, last_out) {
-            (Some(p), _) => self.out_seg = Some(p),
-            (None, Some(j)) if j + 1 < n => self.out_seg = Some((seg(j + 1), 0.0)),
-            _ => {}
-        }
-        self.out_at_end = last_out == Some(n - 1);
-        self.abs_err += sig.abs_integral(k0, h, fin);
-        if let Some(lv) = self.levels {
-            for k in 1..n {
-                if !self.rise[1].is_nan() {
-                    break;
+            // The steps after the step back into the band.
+            let inside = last_out.map_or(1, |j| j + 2);
+            let peak = (inside..=latest[l] as usize).rev().find_map(|k| {
+                if right[k - 1][l] * left[k][l] >= 0.0 {
+                    return None;
                 }
-                let (y0, y1) = (sig.y[k - 1], sig.y[k]);
-                for (r, level) in self.rise.iter_mut().zip(lv) {
-                    if r.is_nan() && y1 >= level {
-                        let s = seg(k);
-                        *r = if y0 >= level {
-                            s.t0
-                        } else {
-                            s.crossing(0.0, |y| y - level)
-                        };
+                let s = sig.seg(k, k0, h, l);
+                let dev = s.shifted(fin[l]);
+                if dev.bound() * (1.0 + 1e-12) <= lim[l] {
+                    return None;
+                }
+                let (theta, v) = if s.d0 > 0.0 {
+                    dev.argmax()
+                } else {
+                    dev.negated().argmax()
+                };
+                (v > lim[l]).then_some((s, theta))
+            });
+            match (peak, last_out) {
+                (Some(p), _) => self.out_seg[l] = Some(p),
+                (None, Some(j)) if j + 1 < n => {
+                    self.out_seg[l] = Some((sig.seg(j + 1, k0, h, l), 0.0))
+                }
+                _ => {}
+            }
+            self.out_at_end[l] = last_out == Some(n - 1);
+            if let Some(lv) = self.levels {
+                let rise = &mut self.rise[l];
+                for k in 1..n {
+                    if !rise[1].is_nan() {
+                        break;
+                    }
+                    let (y0, y1) = (y[k - 1][l], y[k][l]);
+                    for (r, level) in rise.iter_mut().zip(lv) {
+                        if r.is_nan() && y1 >= level {
+                            let s = sig.seg(k, k0, h, l);
+                            *r = if y0 >= level {
+                                s.t0
+                            } else {
+                                s.crossing(0.0, |y| y - level)
+                            };
+                        }
                     }
                 }
             }
         }
+        let err = sig.abs_integral(k0, h, fin, len);
+        for (sum, e) in self.abs_err.iter_mut().zip(err) {
+            *sum += e;
+        }
     }
 
-    /// Last exit from the band: 0 if never out, inf if out at the end.
-    fn last_exit(&self) -> f64 {
-        if self.out_at_end {
+    /// Lane l's last exit from the band: 0 if never out, inf if out at the end.
+    fn last_exit(&self, l: usize) -> f64 {
+        if self.out_at_end[l] {
             return f64::INFINITY;
         }
-        let (lim, fin) = (self.limit(), self.fin);
-        match self.out_seg {
+        let (lim, fin) = (self.limit()[l], self.fin[l]);
+        match self.out_seg[l] {
             None => 0.0,
             Some((s, theta)) => s.crossing(theta, |y| (y - fin).abs() - lim),
         }
-    }
-
-    /// max |y|, refined between samples.
-    fn refined_peak(&self) -> f64 {
-        self.hi.refined().max(self.lo.refined())
     }
 }
 
@@ -811,13 +949,20 @@ const LANES: usize = 4;
 /// is five samples a step).
 const LANE_LAG: usize = 1 << 14;
 
-/// One thread's buffers: the simulation's scratch, and a chunk of samples
-/// per lane.
+/// One thread's buffers: the simulation's scratch, and the chunks of
+/// lanes of four controllers and of one.
 #[derive(Default)]
 struct Buffers {
     sim: Scratch,
-    samples: [Chunk; LANES],
-    reference: Signal,
+    four: Lanes<LANES>,
+    one: Lanes<1>,
+}
+
+/// A chunk of samples of L lanes, and their reference responses.
+#[derive(Default)]
+struct Lanes<const L: usize> {
+    chunk: Chunk<L>,
+    reference: Signal<L>,
 }
 
 /// The load responses (d = 1 at the plant input, r = 0) of L controllers
@@ -831,7 +976,7 @@ fn run_delay<const N: usize, const L: usize>(
     kp: [f64; L],
     ki: [f64; L],
     steps: usize,
-    mut visit: impl FnMut(usize, &[Sample; L]),
+    mut visit: impl FnMut(usize, &Sample<L>),
 ) {
     let (n, lag) = (if N > 0 { N } else { st.n }, st.lag);
     let ring = lag + 1;
@@ -858,7 +1003,7 @@ fn run_delay<const N: usize, const L: usize>(
     // Ring slots of t_k, t_{k-lag} and t_{k-lag+1} (ring = lag + 1), kept
     // without a division per step.
     let mut now = 0;
-    let mut samples = [Sample::default(); L];
+    let mut sample = Sample::zero();
     for k in 0..steps + 1 {
         let (old, next) = (wrap(now + 1), wrap(now + 2));
         let (y, cax, ca2x) = (dot(c, &x), dot(ca, &x), dot(ca2, &x));
@@ -889,19 +1034,12 @@ fn run_delay<const N: usize, const L: usize>(
             for (o, h) in out.iter_mut().zip(here) {
                 o[l] = h;
             }
-            samples[l] = Sample {
-                load: Point {
-                    y,
-                    right,
-                    left,
-                    right2,
-                    left2,
-                },
-                integral: zeta[l],
-            };
+            let p = &mut sample.load;
+            (p.right[l], p.left[l], p.right2[l], p.left2[l]) = (right, left, right2, left2);
         }
+        (sample.load.y, sample.integral) = (y, zeta);
         v[now] = out;
-        visit(k, &samples);
+        visit(k, &sample);
         if k == steps {
             break;
         }
@@ -944,7 +1082,7 @@ fn lanes<const N: usize, const L: usize>(
     kp: [f64; L],
     ki: [f64; L],
     steps: usize,
-    visit: impl FnMut(usize, &[Sample; L]),
+    visit: impl FnMut(usize, &Sample<L>),
 ) {
     #[cfg(target_arch = "x86_64")]
     if L > 1 && std::is_x86_feature_detected!("avx2") {
@@ -961,20 +1099,20 @@ unsafe fn run_delay_avx2<const N: usize, const L: usize>(
     kp: [f64; L],
     ki: [f64; L],
     steps: usize,
-    visit: impl FnMut(usize, &[Sample; L]),
+    visit: impl FnMut(usize, &Sample<L>),
 ) {
     run_delay::<N, L>(st, kp, ki, steps, visit)
 }
 
-/// One controller's load response without a delay: the closed loop
-/// discretised exactly.
-fn run_rational(
+/// One controller's load response without a delay, in lane 0: the closed
+/// loop discretised exactly.
+fn run_rational<const L: usize>(
     plant: &Plant,
     kp: f64,
     ki: f64,
     h: f64,
     steps: usize,
-    mut visit: impl FnMut(usize, Sample),
+    mut visit: impl FnMut(usize, &Sample<L>),
 ) {
     // X = [x; z; 1]; y = oy·X, X' = M X.
     let (m, oy, _) = closed_loop(plant, kp, ki, Input::Load);
@@ -984,23 +1122,15 @@ fn run_rational(
     let curvature = m.transpose() * &slope;
     let mut x = DVector::zeros(n + 2);
     x[n + 1] = 1.0;
+    let mut s = Sample::zero();
     for k in 0..=steps {
         let y = oy.dot(&x);
         let (d, dd) = (slope.dot(&x), curvature.dot(&x));
         // z' = r - y with r = 0: ∫y = -z.
-        visit(
-            k,
-            Sample {
-                load: Point {
-                    y,
-                    right: d,
-                    left: d,
-                    right2: dd,
-                    left2: dd,
-                },
-                integral: -x[n],
-            },
-        );
+        let p = &mut s.load;
+        (p.y[0], p.right[0], p.left[0], p.right2[0], p.left2[0]) = (y, d, d, dd, dd);
+        s.integral[0] = -x[n];
+        visit(k, &s);
         if k < steps {
             x = &phi * &x;
         }
@@ -1025,36 +1155,49 @@ struct Simulator<'a> {
     band: f64,
 }
 
-/// One controller's trackers, fed chunk by chunk.
-struct Measurer {
-    kp: f64,
-    ki: f64,
+/// L controllers simulated together: they share the step h, each over its
+/// own number of steps.
+#[derive(Debug, Clone, Copy)]
+struct Group<const L: usize> {
+    kp: [f64; L],
+    ki: [f64; L],
     h: f64,
-    steps: usize,
-    fr: f64,
-    fd: f64,
-    scale: f64,
-    rt: Tracker,
-    lt: Tracker,
+    steps: [usize; L],
 }
 
-impl Measurer {
-    fn new(sim: &Simulator, kp: f64, ki: f64, (h, steps): (f64, usize)) -> Self {
+/// L controllers' trackers, fed chunk by chunk.
+struct Measurer<const L: usize> {
+    kp: [f64; L],
+    ki: [f64; L],
+    h: f64,
+    steps: [usize; L],
+    fr: [f64; L],
+    fd: [f64; L],
+    scale: [f64; L],
+    rt: Tracker<L>,
+    lt: Tracker<L>,
+}
+
+impl<const L: usize> Measurer<L> {
+    fn new(sim: &Simulator, Group { kp, ki, h, steps }: Group<L>) -> Self {
         let band = sim.band;
-        let (fr, fd) = final_values(sim.plant, kp, ki);
+        let finals: [(f64, f64); L] =
+            std::array::from_fn(|l| final_values(sim.plant, kp[l], ki[l]));
+        let (fr, fd) = (finals.map(|f| f.0), finals.map(|f| f.1));
         // The reference is measured relative to its final value, as in
         // `step_response`; without a nonzero one there is nothing to settle to.
-        let scale = if fr.is_finite() && fr != 0.0 {
-            1.0 / fr
-        } else {
-            0.0
-        };
-        let mut rt = Tracker::new(1.0, Some(band), band, h);
+        let scale = fr.map(|fr| {
+            if fr.is_finite() && fr != 0.0 {
+                1.0 / fr
+            } else {
+                0.0
+            }
+        });
+        let mut rt = Tracker::new([1.0; L], Some([band; L]), band, h, Crest::Top);
         rt.levels = Some([0.1, 0.9]);
         // The load's band follows its peak. With a nonzero final value (P
         // control) the peak's exit rule does not hold: a second pass.
-        let mut lt = Tracker::new(Measurer::load_final(fd), None, band, h);
-        lt.two_sided = true;
+        let lt = Tracker::new(fd.map(load_final), None, band, h, Crest::Magnitude);
         Measurer {
             kp,
             ki,
@@ -1068,68 +1211,123 @@ impl Measurer {
         }
     }
 
-    fn load_final(fd: f64) -> f64 {
-        if fd.is_finite() {
-            fd
-        } else {
-            0.0
+    /// The chunk of samples from sample k0, lane l's first len[l]; `refs`
+    /// is scratch. On AVX2 (four lanes in one register) when the CPU has
+    /// it, with the same bits (see `lanes`).
+    fn feed(&mut self, k0: usize, chunk: &Chunk<L>, len: [usize; L], refs: &mut Signal<L>) {
+        #[cfg(target_arch = "x86_64")]
+        if L > 1 && std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the feature the function was compiled for is present.
+            return unsafe { self.feed_avx2(k0, chunk, len, refs) };
         }
+        self.feed_lanes(k0, chunk, len, refs)
     }
 
-    /// The chunk of samples from sample k0; `refs` is scratch.
-    fn feed(&mut self, k0: usize, chunk: &Chunk, refs: &mut Signal) {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn feed_avx2(
+        &mut self,
+        k0: usize,
+        chunk: &Chunk<L>,
+        len: [usize; L],
+        refs: &mut Signal<L>,
+    ) {
+        self.feed_lanes(k0, chunk, len, refs)
+    }
+
+    // Inlined with the trackers' passes, so the AVX2 build compiles them
+    // for AVX2.
+    #[inline(always)]
+    fn feed_lanes(&mut self, k0: usize, chunk: &Chunk<L>, len: [usize; L], refs: &mut Signal<L>) {
         let (kp, ki, scale) = (self.kp, self.ki, self.scale);
         // The reference from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
         // y_r'' = kp y_d'' + ki y_d'), field by field.
-        let r = |y: &f64, d: &f64| scale * (kp * y + ki * d);
-        let l = &chunk.load;
+        let load = &chunk.load;
+        let [y, right, left, right2, left2] = load.views();
+        let integral = &chunk.integral[..y.len()];
         refs.clear();
-        let [y, right, left, right2, left2] = refs.fields();
-        y.extend(l.y.iter().zip(&chunk.integral).map(|(a, b)| r(a, b)));
-        right.extend(l.right.iter().zip(&l.y).map(|(a, b)| r(a, b)));
-        left.extend(l.left.iter().zip(&l.y).map(|(a, b)| r(a, b)));
-        right2.extend(l.right2.iter().zip(&l.right).map(|(a, b)| r(a, b)));
-        left2.extend(l.left2.iter().zip(&l.left).map(|(a, b)| r(a, b)));
-        self.rt.feed(k0, refs);
-        self.lt.feed(k0, l);
+        let pairs = [
+            (y, integral),
+            (right, y),
+            (left, y),
+            (right2, right),
+            (left2, left),
+        ];
+        let n = y.len();
+        for (out, (a, b)) in refs.fields().into_iter().zip(pairs) {
+            out.resize(n, [0.0; L]);
+            let (out, a, b) = (&mut out[..n], &a[..n], &b[..n]);
+            for j in 0..n {
+                let (a, b) = (a[j], b[j]);
+                let mut o = [0.0; L];
+                for l in 0..L {
+                    o[l] = scale[l] * (kp[l] * a[l] + ki[l] * b[l]);
+                }
+                out[j] = o;
+            }
+        }
+        self.rt.feed(k0, refs, len);
+        self.lt.feed(k0, load, len);
     }
 
-    fn finish(mut self, sim: &Simulator, bufs: &mut Buffers) -> Metrics {
-        let (fr, fd, h, steps) = (self.fr, self.fd, self.h, self.steps);
-        let fd0 = Measurer::load_final(fd);
-        if fd0 != 0.0 {
-            let band = sim.band;
-            let mut again = Tracker::new(fd0, Some(band * self.lt.refined_peak()), band, h);
-            again.two_sided = true;
-            sim.chunks([self.kp], [self.ki], h, [steps], bufs, |_, k0, chunk| {
-                again.feed(k0, &chunk.load);
-            });
-            self.lt = again;
-        }
-        let (rt, lt) = (&self.rt, &self.lt);
+    fn finish(self, sim: &Simulator, sc: &mut Scratch) -> [Metrics; L] {
+        let (h, band) = (self.h, sim.band);
         let inf = f64::INFINITY;
-        let (settling_time, overshoot, rise_time) = if self.scale != 0.0 {
-            (
-                rt.last_exit(),
-                (rt.hi.refined() - 1.0).max(0.0) * 100.0,
-                rt.rise[1] - rt.rise[0],
-            )
-        } else {
-            (inf, f64::NAN, f64::NAN)
-        };
-        Metrics {
-            settling_time,
-            overshoot,
-            rise_time,
-            // The errors settle to 0 only under integral action.
-            iae: if fr == 1.0 { rt.abs_err } else { inf },
-            load_iae: if fd == 0.0 { lt.abs_err } else { inf },
-            load_peak: lt.refined_peak(),
-            load_recovery_time: if fd.is_finite() { lt.last_exit() } else { inf },
-            horizon: steps as f64 * h,
-            step: h,
-            stable: true,
-        }
+        std::array::from_fn(|l| {
+            let (fr, fd, steps) = (self.fr[l], self.fd[l], self.steps[l]);
+            let fd0 = load_final(fd);
+            let (peak, mut load_iae, mut recovery) = (
+                self.lt.crest.value[l],
+                self.lt.abs_err[l],
+                self.lt.last_exit(l),
+            );
+            if fd0 != 0.0 {
+                let mut again = Tracker::new([fd0], Some([band * peak]), band, h, Crest::Magnitude);
+                let mut chunk = Chunk::default();
+                let one = Group {
+                    kp: [self.kp[l]],
+                    ki: [self.ki[l]],
+                    h,
+                    steps: [steps],
+                };
+                sim.chunks(one, sc, &mut chunk, |k0, chunk, len| {
+                    again.feed(k0, &chunk.load, len);
+                });
+                (load_iae, recovery) = (again.abs_err[0], again.last_exit(0));
+            }
+            let rt = &self.rt;
+            let (settling_time, overshoot, rise_time) = if self.scale[l] != 0.0 {
+                (
+                    rt.last_exit(l),
+                    (rt.crest.value[l] - 1.0).max(0.0) * 100.0,
+                    rt.rise[l][1] - rt.rise[l][0],
+                )
+            } else {
+                (inf, f64::NAN, f64::NAN)
+            };
+            Metrics {
+                settling_time,
+                overshoot,
+                rise_time,
+                // The errors settle to 0 only under integral action.
+                iae: if fr == 1.0 { rt.abs_err[l] } else { inf },
+                load_iae: if fd == 0.0 { load_iae } else { inf },
+                load_peak: peak,
+                load_recovery_time: if fd.is_finite() { recovery } else { inf },
+                horizon: steps as f64 * h,
+                step: h,
+                stable: true,
+            }
+        })
+    }
+}
+
+/// The load's final value, 0 where it has none.
+fn load_final(fd: f64) -> f64 {
+    if fd.is_finite() {
+        fd
+    } else {
+        0.0
     }
 }
 
@@ -1142,11 +1340,11 @@ impl Simulator<'_> {
         ki: [f64; L],
         (h, steps): (f64, usize),
         sc: &mut Scratch,
-        mut visit: impl FnMut(usize, &[Sample; L]),
+        visit: impl FnMut(usize, &Sample<L>),
     ) {
         if !self.plant.has_delay() {
             debug_assert_eq!(L, 1);
-            return run_rational(self.plant, kp[0], ki[0], h, steps, |k, s| visit(k, &[s; L]));
+            return run_rational(self.plant, kp[0], ki[0], h, steps, visit);
         }
         let lag = (self.plant.delay() / h).round() as usize;
         let at = match sc.maps.iter().position(|(m, _)| *m == lag) {
@@ -1167,56 +1365,44 @@ impl Simulator<'_> {
     }
 
     /// The load responses of L controllers in chunks of samples, each
-    /// beginning with the previous chunk's last: `feed(lane, k0, samples)`,
-    /// sample k0 first, up to each lane's own steps.
+    /// beginning with the previous chunk's last: `feed(k0, chunk, len)`,
+    /// sample k0 first, lane l's first len[l] up to its own steps.
+    #[inline(always)]
     fn chunks<const L: usize>(
         &self,
-        kp: [f64; L],
-        ki: [f64; L],
-        h: f64,
-        steps: [usize; L],
-        bufs: &mut Buffers,
-        mut feed: impl FnMut(usize, usize, &Chunk),
+        g: Group<L>,
+        sc: &mut Scratch,
+        chunk: &mut Chunk<L>,
+        mut feed: impl FnMut(usize, &Chunk<L>, [usize; L]),
     ) {
-        let samples = &mut bufs.samples;
-        samples.iter_mut().for_each(Chunk::clear);
-        let mut k0 = [0; L];
+        chunk.clear();
+        let mut k0 = 0;
+        let Group { kp, ki, h, steps } = g;
         let longest = steps.into_iter().max().unwrap_or(0);
-        self.run(kp, ki, (h, longest), &mut bufs.sim, |k, s| {
-            for l in 0..L {
-                if k > steps[l] {
-                    continue;
-                }
-                let buf = &mut samples[l];
-                buf.push(&s[l]);
-                if buf.len() == CHUNK || k == steps[l] {
-                    feed(l, k0[l], buf);
-                    k0[l] = k;
-                    buf.keep_last();
-                }
+        self.run(kp, ki, (h, longest), sc, |k, s| {
+            chunk.push(s);
+            if chunk.len() == CHUNK || k == longest {
+                let len = steps.map(|n| (n + 1).saturating_sub(k0).min(chunk.len()));
+                feed(k0, chunk, len);
+                k0 = k;
+                chunk.keep_last();
             }
         });
     }
 
-    /// Both responses' measures of L controllers sharing the step `h`,
-    /// each simulated over its own number of steps.
+    /// Both responses' measures of a group of controllers.
     fn measure<const L: usize>(
         &self,
-        kp: [f64; L],
-        ki: [f64; L],
-        h: f64,
-        steps: [usize; L],
-        bufs: &mut Buffers,
+        g: Group<L>,
+        sc: &mut Scratch,
+        lanes: &mut Lanes<L>,
     ) -> [Metrics; L] {
-        let mut lanes: [Measurer; L] =
-            std::array::from_fn(|l| Measurer::new(self, kp[l], ki[l], (h, steps[l])));
-        let mut refs = std::mem::take(&mut bufs.reference);
-        self.chunks(kp, ki, h, steps, bufs, |l, k0, chunk| {
-            lanes[l].feed(k0, chunk, &mut refs);
+        let mut m = Measurer::new(self, g);
+        let Lanes { chunk, reference } = lanes;
+        self.chunks(g, sc, chunk, |k0, chunk, len| {
+            m.feed(k0, chunk, len, reference);
         });
-        bufs.reference = refs;
-        let mut lanes = lanes.into_iter();
-        std::array::from_fn(|_| lanes.next().unwrap().finish(self, bufs))
+        m.finish(self, sc)
     }
 }
 
@@ -1628,17 +1814,24 @@ pub fn time_sweep(
         .par_iter()
         .with_min_len(if work.len() < 16 { usize::MAX } else { 1 })
         .map_init(Buffers::default, |bufs, job| {
-            let h = job[0].1;
+            fn group<const L: usize>(
+                job: &[(usize, f64, usize)],
+                kp: &[f64],
+                ki: &[f64],
+            ) -> Group<L> {
+                Group {
+                    kp: std::array::from_fn(|l| kp[job[l].0]),
+                    ki: std::array::from_fn(|l| ki[job[l].0]),
+                    h: job[0].1,
+                    steps: std::array::from_fn(|l| job[l].2),
+                }
+            }
             let metrics: Vec<Metrics> = if job.len() == LANES {
-                let (p, i, n) = (
-                    std::array::from_fn(|l| kp[job[l].0]),
-                    std::array::from_fn(|l| ki[job[l].0]),
-                    std::array::from_fn(|l| job[l].2),
-                );
-                sim.measure::<LANES>(p, i, h, n, bufs).to_vec()
+                let g = group::<LANES>(job, kp, ki);
+                sim.measure(g, &mut bufs.sim, &mut bufs.four).to_vec()
             } else {
-                let (i, _, n) = job[0];
-                sim.measure([kp[i]], [ki[i]], h, [n], bufs).to_vec()
+                let g = group::<1>(job, kp, ki);
+                sim.measure(g, &mut bufs.sim, &mut bufs.one).to_vec()
             };
             job.iter().map(|w| w.0).zip(metrics).collect()
         })
@@ -1782,10 +1975,11 @@ mod tests {
         // Samples at 1.01 (in the 2 % band around 1) with slopes ±1 over a
         // unit step: the interpolant peaks at 1.32 in between, then falls back.
         let point = |y: f64, left: f64, right: f64| Point {
-            y,
-            left,
-            right,
-            ..Default::default()
+            y: [y],
+            left: [left],
+            right: [right],
+            right2: [0.0],
+            left2: [0.0],
         };
         let pts = [
             point(0.0, 0.0, 0.0),
@@ -1794,14 +1988,14 @@ mod tests {
             point(1.0, 0.0, 0.0),
         ];
         // In two chunks, the second beginning with the first's last sample.
-        let signal = |pts: &[Point]| {
+        let signal = |pts: &[Point<1>]| {
             let mut s = Signal::default();
             pts.iter().for_each(|p| s.push(p));
             s
         };
-        let mut t = Tracker::new(1.0, Some(0.02), 0.02, 1.0);
-        t.feed(0, &signal(&pts[..3]));
-        t.feed(2, &signal(&pts[2..]));
+        let mut t = Tracker::new([1.0], Some([0.02]), 0.02, 1.0, Crest::Top);
+        t.feed(0, &signal(&pts[..3]), [3]);
+        t.feed(2, &signal(&pts[2..]), [2]);
         let seg = |k: usize, y0: f64, d0: f64, y1: f64, d1: f64| Seg {
             t0: (k - 1) as f64,
             h: 1.0,
@@ -1812,7 +2006,7 @@ mod tests {
             ..Default::default()
         };
         // The exit is where the interpolant falls back through 1.02.
-        let exit = t.last_exit();
+        let exit = t.last_exit(0);
         let s = seg(2, 1.01, 1.0, 1.01, -1.0);
         assert!(exit > 1.5 && exit < 2.0, "{exit}");
         assert!((s.quintic().at(exit - 1.0) - 1.02).abs() < 1e-12);
