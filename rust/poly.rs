@@ -240,7 +240,10 @@ fn polish(q: &[f64], z: &mut [C]) -> bool {
     w.copy_from_slice(z);
     for r in w.iter_mut() {
         let mut settled = false;
-        for _ in 0..4 {
+        // Six steps: a start a few per cent off (the last stable neighbour
+        // of a sweep, across an unstable gap) converges in five, where
+        // four sent one warm start in eight to Aberth.
+        for _ in 0..6 {
             let (v, dv) = eval_with_derivative(q, *r);
             let step = v * recip(dv);
             if !step.is_finite() {

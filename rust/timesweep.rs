@@ -194,12 +194,15 @@ impl Seg {
         ]
     }
 
-    /// The quintic in θ, by its monomial coefficients (once per search).
+    /// The quintic in θ, by its monomial coefficients (once per search):
+    /// Σ_q b_q QUINTIC[q][k], its nonzero terms in that order.
     fn quintic(&self) -> Quintic {
-        let b = self.basis();
-        Quintic(std::array::from_fn(|k| {
-            (0..6).map(|q| b[q] * QUINTIC[q][k]).sum()
-        }))
+        let [p0, m0, a0, a1, m1, p1] = self.basis();
+        let c = |k: usize| {
+            let row = |q: usize| QUINTIC[q][k];
+            p0 * row(0) + m0 * row(1) + a0 * row(2) + a1 * row(3) + m1 * row(4) + p1 * row(5)
+        };
+        Quintic([p0, m0, a0 * 0.5, c(3), c(4), c(5)])
     }
 
     /// The θ in (θ0, θ1) where g changes sign from its sign at θ0, to a
@@ -344,11 +347,9 @@ impl Seg {
         let monotone = steps.iter().all(|&d| d >= 0.0) || steps.iter().all(|&d| d <= 0.0);
         let one = (monotone && p0 != 0.0 && p1 != 0.0).then(|| q.newton((0.0, p0), (1.0, p1)));
         // ∫_0^θ of the quintic, by Horner on θ·Σ c_k θ^k/(k+1).
-        let primitive = |t: f64| {
-            t * (0..6)
-                .rev()
-                .fold(0.0, |acc, k| acc * t + q.0[k] / (k + 1) as f64)
-        };
+        const INVERSE: [f64; 6] = [1.0, 1.0 / 2.0, 1.0 / 3.0, 1.0 / 4.0, 1.0 / 5.0, 1.0 / 6.0];
+        let w: [f64; 6] = std::array::from_fn(|k| q.0[k] * INVERSE[k]);
+        let primitive = |t: f64| t * w.iter().rev().fold(0.0, |acc, c| acc * t + c);
         let (mut total, mut from) = (0.0, 0.0);
         let cuts: &mut dyn Iterator<Item = f64> = match one {
             Some(t) => &mut [t].into_iter(),
