@@ -556,6 +556,13 @@ fn masked(x: f64, on: bool) -> f64 {
     f64::from_bits(x.to_bits() & u64::from(on).wrapping_neg())
 }
 
+/// a where `on`, else b, without a branch (as `masked`).
+#[inline(always)]
+fn pick(on: bool, a: f64, b: f64) -> f64 {
+    let m = u64::from(on).wrapping_neg();
+    f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
+}
+
 /// What a signal's crest is: its highest value (the overshoot), or its
 /// largest magnitude (the load's peak).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -607,19 +614,8 @@ impl<const L: usize> Extreme<L> {
     ) {
         let [y, right, left, right2, left2] = sig.views();
         let n = y.len();
-        let mut best = self.value;
         let end = len.map(|n| n as f64);
-        for (j, v) in y.iter().enumerate() {
-            let at = j as f64;
-            for l in 0..L {
-                let x = if MAGNITUDE { v[l].abs() } else { v[l] };
-                best[l] = if (at < end[l]) & (x > best[l]) {
-                    x
-                } else {
-                    best[l]
-                };
-            }
-        }
+        let crest = |v: f64| if MAGNITUDE { v.abs() } else { v };
         let h2 = h * h;
         // A block's bounds without a branch (the loop vectorises), then its
         // steps only if one of them may pass the best.
@@ -641,11 +637,18 @@ impl<const L: usize> Extreme<L> {
                 f64::NEG_INFINITY
             }
         };
+        // The blocks' largest bounds and the largest sample, in one pass
+        // (the running maxima wait on the arithmetic, not on each other).
         const BLOCK: usize = 16;
-        for start in (1..n).step_by(BLOCK) {
-            let stop = n.min(start + BLOCK);
-            let mut top = [f64::NEG_INFINITY; L];
-            for j in start..stop {
+        let mut tops = [[f64::NEG_INFINITY; L]; CHUNK.div_ceil(BLOCK)];
+        let mut best = self.value;
+        for l in 0..L {
+            if len[l] > 0 {
+                best[l] = best[l].max(crest(y[0][l]));
+            }
+        }
+        for (top, start) in tops.iter_mut().zip((1..n).step_by(BLOCK)) {
+            for j in start..n.min(start + BLOCK) {
                 let (y0, d0, e0) = (&y[j - 1], &right[j - 1], &right2[j - 1]);
                 let (y1, d1, e1) = (&y[j], &left[j], &left2[j]);
                 let at = j as f64;
@@ -653,20 +656,18 @@ impl<const L: usize> Extreme<L> {
                     let d = y1[l] - y0[l];
                     let bend = (h * d0[l] - d).abs() + (h * d1[l] - d).abs();
                     let curve = h2 * (e0[l].abs() + e1[l].abs());
-                    let (p0, p1) = if MAGNITUDE {
-                        (y0[l].abs(), y1[l].abs())
-                    } else {
-                        (y0[l], y1[l])
-                    };
+                    let (p0, p1) = (crest(y0[l]), crest(y1[l]));
                     let v = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
-                    let v = v + 1e-12 * v.abs();
-                    top[l] = if (at < end[l]) & (v > top[l]) {
-                        v
-                    } else {
-                        top[l]
-                    };
+                    let valid = at < end[l];
+                    let v = pick(valid, v + 1e-12 * v.abs(), f64::NEG_INFINITY);
+                    let x = pick(valid, p1, f64::NEG_INFINITY);
+                    top[l] = pick(v > top[l], v, top[l]);
+                    best[l] = pick(x > best[l], x, best[l]);
                 }
             }
+        }
+        for (top, start) in tops.iter().zip((1..n).step_by(BLOCK)) {
+            let stop = n.min(start + BLOCK);
             for l in 0..L {
                 if top[l] <= best[l] {
                     continue;
