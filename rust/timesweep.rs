@@ -1409,11 +1409,12 @@ impl Simulator<'_> {
 }
 
 /// The fastest closed-loop root that shapes the responses: the largest
-/// modulus, times min(1, residue)^(1/6) (see ANGLE), among the roots whose
-/// residue in the reference or the load step exceeds RESIDUE (a mode below that cannot move a measure; a stiff plant
-/// pole's is tiny) and, with a delay, below 2·PADE_ORDER/delay, where the
-/// Padé model's roots are the loop's (beyond, the chain of delay roots
-/// carries little).
+/// modulus, times min(1, residue)^(1/6) (see ANGLE) and, with a delay, its
+/// life (`life`), among the roots whose residue in the reference or the
+/// load step exceeds RESIDUE (a mode below that cannot move a measure; a
+/// stiff plant pole's is tiny) and, with a delay, below 2·PADE_ORDER/delay,
+/// where the Padé model's roots are the loop's (beyond, the chain of delay
+/// roots carries little).
 ///
 /// Residues, for y_d = G S/s and y_r = C G S/s: PI, Δ = s·den + (kp s + ki)
 /// num e^{-τs}: num e^{-τz}/Δ'(z) and (kp z + ki)/z times that; P, Δ = den +
@@ -1424,12 +1425,16 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
     } else {
         f64::INFINITY
     };
-    // Fastest first: a root no faster than the best so far cannot beat it
-    // (its residue weight is at most 1), so most residues are never needed.
+    // Fastest first (modulus times life): a root no faster than the best
+    // so far cannot beat it (its residue weight is at most 1), so most
+    // residues are never needed.
     let mut fast: Vec<(f64, C)> = roots
         .iter()
-        .map(|&z| (z.norm(), z))
-        .filter(|&(m, _)| m <= top && m > 0.0)
+        .filter(|z| z.norm() <= top && z.norm() > 0.0)
+        .map(|&z| {
+            let z = refined(z, loop_, plant, (kp, ki));
+            (z.norm() * life(z, plant), z)
+        })
         .collect();
     fast.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut best = 0.0;
@@ -1452,6 +1457,45 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
         }
     }
     best
+}
+
+/// A long-lived root of the Padé model, refined by Newton on the loop's
+/// own characteristic function: the model's real parts are poor for a
+/// lightly damped mode (-8.9e-3 for -1.03e-3, hostile finding), and `life`
+/// weighs by them. Kept as it was where Newton does not settle near it.
+fn refined(z: C, loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, f64)) -> C {
+    if life(z, plant) == 1.0 {
+        return z;
+    }
+    let mut s = z;
+    for _ in 0..8 {
+        let (v, d) = loop_.eval_with_derivative(s, kp, ki);
+        let step = v / d;
+        if !step.is_finite() || (s - step - z).norm() > 0.1 * z.norm() {
+            return z;
+        }
+        s -= step;
+        if step.norm() <= 1e-10 * s.norm() {
+            return s;
+        }
+    }
+    z
+}
+
+/// With a delay a root's weight for the step: DELAY_ANGLE counts on the
+/// fast roots dying within a few radians (the chain of delay roots,
+/// |z|/|Re z| ≲ 2), while a mode's interpolation error builds up over the
+/// |z|/|Re z| radians it lives, so a longer-lived one is weighted by
+/// (|z|/(2|Re z|))^(1/6), up to DELAY_ANGLE/ANGLE: never coarser than a
+/// loop without a delay takes (a mode at 3.3 rad/s beside a 1.5 s delay,
+/// |z|/|Re z| = 3200, at 0.75 rad per step: overshoot 1.8e-5 and IAE
+/// 1.3e-4 off, hostile finding).
+fn life(z: C, plant: &Plant) -> f64 {
+    if !plant.has_delay() {
+        return 1.0;
+    }
+    let radians = z.norm() / (2.0 * z.re.abs());
+    radians.max(1.0).powf(1.0 / 6.0).min(DELAY_ANGLE / ANGLE)
 }
 
 /// The highest frequency where the loop gain (|kp| + |ki|/ω)|G(jω)| still
@@ -1683,7 +1727,17 @@ pub fn time_sweep(
         let model = stab.finder(i).model_roots(p, i, ws);
         let a = model.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
         if a < 0.0 {
-            return (true, a, dominant_speed(model, loop_, plant, (p, i)));
+            let speed = dominant_speed(model, loop_, plant, (p, i));
+            // The Padé model's rightmost root can be far off (a lightly
+            // damped mode beside a delay: -8.9e-3 for -1.03e-3, a horizon
+            // nine times short, hostile finding): a horizon of our own
+            // takes the certified abscissa.
+            // (Uncertified, NaN, where roots cluster: the model's then.)
+            if horizon.is_none() && plant.has_delay() {
+                let certified = stab.abscissa(p, i, ws);
+                return (true, if certified.is_nan() { a } else { certified }, speed);
+            }
+            return (true, a, speed);
         }
         let a = stab.abscissa(p, i, ws);
         (true, a, dominant_speed(&ws.roots, loop_, plant, (p, i)))

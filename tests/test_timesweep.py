@@ -318,3 +318,27 @@ def test_p_controllers_with_an_offset_do_not_meet_a_settling_time():
     # On an integrating plant P control has no offset and may meet it.
     integ = hinfpi.time_sweep(hinfpi.Plant([1.0], [1.0, 1.0, 0.0]), [0.3], [0.0])
     assert integ.meets(60.0).all()
+
+
+def test_a_lightly_damped_mode_beside_a_delay_is_seen_settling():
+    """A mode at 3.3 rad/s decaying at 1.03e-3 beside a 1.5 s delay: the
+    Padé model put it at -8.9e-3, the horizon came out 879.5 s, and the loop
+    was reported as never settling; its step was 0.75 rad of the mode, the
+    overshoot 1.8e-5 off (hostile findings). Against python-control on a
+    Padé(14) model, which settles in about 1970 s."""
+    lag = np.polymul([1.0, 0.05, 9.0], [1.0, 1.0])
+    plant = hinfpi.Plant([1.0], lag, 1.5)
+    kp, ki = 7.030678982963063, 2.344535400396568
+    got = measure_pairs(plant, [kp], [ki])
+    num, den = control.pade(1.5, 14)
+    loop = control.tf([kp, ki], [1.0, 0.0]) * control.tf([1.0], lag) * control.tf(num, den)
+    closed = control.feedback(loop, 1)
+    t = np.linspace(0.0, 2500.0, 250001)
+    y = np.squeeze(control.step_response(closed, t).outputs)
+    k = np.flatnonzero(np.abs(y - 1.0) > 0.02)[-1]
+    a, b = abs(y[k] - 1.0), abs(y[k + 1] - 1.0)
+    settling = t[k] + (a - 0.02) * (t[k + 1] - t[k]) / (a - b)
+    assert got["settling_time"][0] == pytest.approx(settling, rel=1e-5)
+    fine = np.linspace(0.0, t[np.argmax(y)] + 0.02, 200001)
+    peak = np.squeeze(control.step_response(closed, fine).outputs).max()
+    assert got["overshoot"][0] == pytest.approx((peak - 1.0) * 100.0, rel=1e-5)
