@@ -594,12 +594,13 @@ impl<const L: usize> Extreme<L> {
         }
     }
 
-    /// The chunk's samples (from sample k0) of y, or of |y| (MAGNITUDE). The largest sample first, then every step whose bound
-    /// exceeds the largest value so far is searched: the crest beside the
-    /// largest sample is not always the highest (nearly equal peaks of a
-    /// slow decay, each sampled at its own phase). A step's bound is the
-    /// chord's larger end (in magnitude, for |y|) plus what the curve adds to its chord: with
-    /// D = y1 - y0, y - chord = (h y0' - D) B1 + (h y1' - D) B4 +
+    /// The chunk's samples (from sample k0) of y, or of |y| (MAGNITUDE).
+    /// The largest sample first, then every step whose bound exceeds the
+    /// largest value so far is searched: the crest beside the largest
+    /// sample is not always the highest (nearly equal peaks of a slow
+    /// decay, each sampled at its own phase). A step's bound is the chord's
+    /// larger end (in magnitude, for |y|) plus what the curve adds to its
+    /// chord: with D = y1 - y0, y - chord = (h y0' - D) B1 + (h y1' - D) B4 +
     /// h² (y0'' B2 + y1'' B3) on the basis (a straight step is reproduced),
     /// |B1|, |B4| ≤ 16/81 and |B2|, |B3| ≤ 0.01728, rounded up. It is taken
     /// from the fields across the lanes, a Seg made only for the few steps
@@ -617,9 +618,8 @@ impl<const L: usize> Extreme<L> {
         let end = len.map(|n| n as f64);
         let crest = |v: f64| if MAGNITUDE { v.abs() } else { v };
         let h2 = h * h;
-        // A block's bounds without a branch (the loop vectorises), then its
-        // steps only if one of them may pass the best.
-        // Lane l's bound on step j (-inf past its samples).
+        // Lane l's bound on step j (-inf past its samples), for the steps
+        // of a block whose largest bound may pass the best.
         let bound = |j: usize, l: usize| {
             let (y0, y1) = (y[j - 1][l], y[j][l]);
             let d = y1 - y0;
