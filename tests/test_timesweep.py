@@ -289,6 +289,12 @@ def test_bad_arguments():
         hinfpi.time_sweep(CSTR, [1.0], [0.1], steps=2.5)
     with pytest.raises(ArgumentTypeError, match="^kp: "):
         hinfpi.time_sweep(CSTR, ["a"], [0.1])
+    # Pairs of two shapes holding as many values were paired silently
+    # (hostile finding).
+    with pytest.raises(ArgumentError, match="^kp, ki: .*same shape"):
+        measure_pairs(CSTR, [[1.0, 0.5]], [[0.1], [0.05]])
+    with pytest.raises(ArgumentError, match="^kp, ki: "):
+        measure_pairs(CSTR, [1.0, 0.5], [0.1])
 
 
 def test_dead_time_dominant_loops_resolve_the_chain_of_delay_roots():

@@ -156,16 +156,17 @@ def measure_pairs(
     steps: int = STEPS,
     max_horizon: float | None = None,
 ) -> dict[str, NDArray[Any]]:
-    """The measures of controllers given as pairs (flat arrays of one length).
+    """The measures of controllers given as pairs (kp and ki of one shape).
 
     Parameters are as for :func:`time_sweep`; the result maps each name of
     :data:`MEASURES` and ``"stable"`` to an array with one value per pair.
     """
     plant = check_plant(plant)
-    p = np.ascontiguousarray(finite_array(kp, "kp")).ravel()
-    i = np.ascontiguousarray(finite_array(ki, "ki")).ravel()
-    if len(p) != len(i):
-        raise ArgumentError(f"kp, ki: need the same number of values, got {len(p)} and {len(i)}")
+    p, i = (np.atleast_1d(finite_array(v, name)) for v, name in ((kp, "kp"), (ki, "ki")))
+    # Pairs: arrays of (1, 2) and (2, 1) hold two values each but no pairs.
+    if p.shape != i.shape:
+        raise ArgumentError(f"kp, ki: need the same shape (pairs), got {p.shape} and {i.shape}")
+    p, i = np.ascontiguousarray(p).ravel(), np.ascontiguousarray(i).ravel()
     band = real_number(band, "band")
     if not 0 < band < 1:
         raise ArgumentError(f"band: must lie in (0, 1), got {band}")
