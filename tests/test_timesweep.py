@@ -348,3 +348,30 @@ def test_a_lightly_damped_mode_beside_a_delay_is_seen_settling():
     fine = np.linspace(0.0, t[np.argmax(y)] + 0.02, 200001)
     peak = np.squeeze(control.step_response(closed, fine).outputs).max()
     assert got["overshoot"][0] == pytest.approx((peak - 1.0) * 100.0, rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    "plant, kp, ki",
+    [
+        # A P loop on the CSTR: the certified abscissa for ki = 0 gave a
+        # horizon of 110.6 s to a loop that settles in 391 s.
+        (CSTR, -0.5869, 0.0),
+        # The lightly damped mode beside a delay (see above): 879.5 s for 1970.
+        (hinfpi.Plant([1.0], np.polymul([1.0, 0.05, 9.0], [1.0, 1.0]), 1.5), 7.0307, 2.3445),
+        # A P loop on an integrator: every one took the grid's longest horizon.
+        (hinfpi.Plant([0.5], [1.0, 0.0], 1.5), 0.5027, 0.0),
+    ],
+)
+def test_the_default_horizon_sees_the_loop_settle(plant, kp, ki):
+    """Its own horizon must show what a far longer common one shows."""
+    own = measure_pairs(plant, [kp], [ki])
+    assert np.isfinite(own["settling_time"][0])
+    long = measure_pairs(plant, [kp], [ki], t=3.0 * own["horizon"][0])
+    assert own["settling_time"][0] == pytest.approx(long["settling_time"][0], rel=1e-7)
+    assert own["overshoot"][0] == pytest.approx(long["overshoot"][0], abs=1e-3)
+    # Under P control the load settles to an offset, its peak: approached by
+    # the horizon's rule to band/50 of the slowest mode's amplitude (1.2e-3
+    # of the way on the integrator, whose mode starts above 1).
+    for name in ("load_peak", "load_recovery_time"):
+        assert own[name][0] == pytest.approx(long[name][0], rel=3e-3), name
+    assert own["horizon"][0] < 60.0 * own["settling_time"][0]
