@@ -482,12 +482,9 @@ impl<const L: usize> Signal<L> {
                 let (at, bit) = (j as f64, (j - start) as u64);
                 for l in 0..L {
                     let (a, b) = (y0[l] - fin[l], y1[l] - fin[l]);
-                    // `integral`, written out: the lanes' arithmetic vectorises.
-                    let i = (a + b) * 0.5
-                        + (h * d0[l] - h * d1[l]) * 0.1
-                        + (h2 * e0[l] + h2 * e1[l]) * (1.0 / 120.0);
+                    let i = integral([a, h * d0[l], h2 * e0[l], h2 * e1[l], h * d1[l], b]);
                     let valid = at < end[l];
-                    sums[l] += masked((h * i).abs(), (a * b > 0.0) & valid);
+                    sums[l] += pick((a * b > 0.0) & valid, (h * i).abs(), 0.0);
                     marks[l] |= u64::from((a * b <= 0.0) & valid) << bit;
                 }
             }
@@ -549,18 +546,33 @@ impl<const L: usize> Chunk<L> {
     }
 }
 
-/// x where `on`, else 0, without a branch (a select in a loop over lanes
+/// a where `on`, else b, without a branch (a select in a loop over lanes
 /// can become one, and the loop no longer vectorises).
-#[inline(always)]
-fn masked(x: f64, on: bool) -> f64 {
-    f64::from_bits(x.to_bits() & u64::from(on).wrapping_neg())
-}
-
-/// a where `on`, else b, without a branch (as `masked`).
 #[inline(always)]
 fn pick(on: bool, a: f64, b: f64) -> f64 {
     let m = u64::from(on).wrapping_neg();
     f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
+}
+
+/// A bound of the crest of y (or |y|, MAGNITUDE) on a step from its ends'
+/// values, slopes and curvatures (see `Extreme::feed_with`), rounded up.
+#[inline(always)]
+fn chord_bound<const MAGNITUDE: bool>(
+    [y0, y1]: [f64; 2],
+    [d0, d1]: [f64; 2],
+    [e0, e1]: [f64; 2],
+    h: f64,
+) -> f64 {
+    let d = y1 - y0;
+    let bend = (h * d0 - d).abs() + (h * d1 - d).abs();
+    let curve = h * h * (e0.abs() + e1.abs());
+    let (p0, p1) = if MAGNITUDE {
+        (y0.abs(), y1.abs())
+    } else {
+        (y0, y1)
+    };
+    let v = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
+    v + 1e-12 * v.abs()
 }
 
 /// What a signal's crest is: its highest value (the overshoot), or its
@@ -617,25 +629,16 @@ impl<const L: usize> Extreme<L> {
         let n = y.len();
         let end = len.map(|n| n as f64);
         let crest = |v: f64| if MAGNITUDE { v.abs() } else { v };
-        let h2 = h * h;
         // Lane l's bound on step j (-inf past its samples), for the steps
         // of a block whose largest bound may pass the best.
         let bound = |j: usize, l: usize| {
-            let (y0, y1) = (y[j - 1][l], y[j][l]);
-            let d = y1 - y0;
-            let bend = (h * right[j - 1][l] - d).abs() + (h * left[j][l] - d).abs();
-            let curve = h2 * (right2[j - 1][l].abs() + left2[j][l].abs());
-            let (p0, p1) = if MAGNITUDE {
-                (y0.abs(), y1.abs())
-            } else {
-                (y0, y1)
-            };
-            let v = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
-            if (j as f64) < end[l] {
-                v + 1e-12 * v.abs()
-            } else {
-                f64::NEG_INFINITY
-            }
+            let v = chord_bound::<MAGNITUDE>(
+                [y[j - 1][l], y[j][l]],
+                [right[j - 1][l], left[j][l]],
+                [right2[j - 1][l], left2[j][l]],
+                h,
+            );
+            pick((j as f64) < end[l], v, f64::NEG_INFINITY)
         };
         // The blocks' largest bounds and the largest sample, in one pass
         // (the running maxima wait on the arithmetic, not on each other).
@@ -653,14 +656,11 @@ impl<const L: usize> Extreme<L> {
                 let (y1, d1, e1) = (&y[j], &left[j], &left2[j]);
                 let at = j as f64;
                 for l in 0..L {
-                    let d = y1[l] - y0[l];
-                    let bend = (h * d0[l] - d).abs() + (h * d1[l] - d).abs();
-                    let curve = h2 * (e0[l].abs() + e1[l].abs());
-                    let (p0, p1) = (crest(y0[l]), crest(y1[l]));
-                    let v = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
+                    let v =
+                        chord_bound::<MAGNITUDE>([y0[l], y1[l]], [d0[l], d1[l]], [e0[l], e1[l]], h);
                     let valid = at < end[l];
-                    let v = pick(valid, v + 1e-12 * v.abs(), f64::NEG_INFINITY);
-                    let x = pick(valid, p1, f64::NEG_INFINITY);
+                    let v = pick(valid, v, f64::NEG_INFINITY);
+                    let x = pick(valid, crest(y1[l]), f64::NEG_INFINITY);
                     top[l] = pick(v > top[l], v, top[l]);
                     best[l] = pick(x > best[l], x, best[l]);
                 }
