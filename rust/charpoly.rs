@@ -74,15 +74,17 @@ impl CharPoly {
         );
     }
 
-    /// Δ(s) and Δ'(s), with the exact delay.
+    /// Δ(s) and Δ'(s), with the exact delay. Q = kp·bs + ki·b is formed
+    /// term by term, not as (kp s + ki)·b: a P loop's `bs` is not s·b.
     pub fn eval_with_derivative(&self, s: C, kp: f64, ki: f64) -> (C, C) {
         let (a, da) = poly::eval_with_derivative(&self.a, s);
-        let (b, db) = poly::eval_with_derivative(&self.b, s);
+        let (mut q, mut dq) = (C::new(0.0, 0.0), C::new(0.0, 0.0));
+        for (&bs, &b) in self.bs.iter().zip(&self.b) {
+            dq = dq * s + q;
+            q = q * s + (kp * bs + ki * b);
+        }
         let e = (-self.delay * s).exp();
-        let c = s * kp + ki;
-        let v = a + c * b * e;
-        let d = da + (b * kp + c * db - c * b * self.delay) * e;
-        (v, d)
+        (a + q * e, da + (dq - q * self.delay) * e)
     }
 
     /// The delay-free characteristic polynomial with exp(-delay·s) ≈ pn/pd:
@@ -104,14 +106,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn derivative_matches_difference() {
-        let p = Plant::new(&[1.308], &[84.347, 19.756, 1.0], 4.896).unwrap();
-        let cp = CharPoly::new(&p);
+    fn p_loop_is_den_plus_kp_num_delayed() {
+        let p = Plant::new(&[1.308, 0.5], &[84.347, 19.756, 1.0], 4.896).unwrap();
         let s = C::new(-0.1, 0.3);
-        let h = 1e-6;
-        let (_, d) = cp.eval_with_derivative(s, 2.0, 0.3);
-        let (vp, _) = cp.eval_with_derivative(s + h, 2.0, 0.3);
-        let (vm, _) = cp.eval_with_derivative(s - h, 2.0, 0.3);
-        assert!(((vp - vm) / (2.0 * h) - d).norm() < 1e-6 * d.norm());
+        let kp = 2.0;
+        let want = poly::eval(p.den(), s) + poly::eval(p.num(), s) * kp * (-4.896 * s).exp();
+        let (v, _) = CharPoly::proportional(&p).eval_with_derivative(s, kp, 7.0);
+        assert!((v - want).norm() < 1e-12 * want.norm());
+    }
+
+    #[test]
+    fn derivative_matches_difference() {
+        let p = Plant::new(&[1.308, 0.5], &[84.347, 19.756, 1.0], 4.896).unwrap();
+        for cp in [CharPoly::new(&p), CharPoly::proportional(&p)] {
+            let s = C::new(-0.1, 0.3);
+            let h = 1e-6;
+            let (_, d) = cp.eval_with_derivative(s, 2.0, 0.3);
+            let (vp, _) = cp.eval_with_derivative(s + h, 2.0, 0.3);
+            let (vm, _) = cp.eval_with_derivative(s - h, 2.0, 0.3);
+            assert!(((vp - vm) / (2.0 * h) - d).norm() < 1e-6 * d.norm());
+        }
     }
 }

@@ -457,6 +457,29 @@ mod tests {
     }
 
     #[test]
+    fn p_loop_abscissa_is_the_lambert_w_root() {
+        // s·den + kp·num·e^{-τs} = 0 for a lag or an integrator with a delay
+        // is u·e^u = c, u = W₀(c) the rightmost root; values from
+        // scipy.special.lambertw. (Newton once ran on den alone for P loops:
+        // 0 on the integrator, -1 on the lag.)
+        let cases = [
+            // 0.5 e^{-1.5s}/s: s = W₀(-0.5·kp·1.5)/1.5.
+            (&[0.5][..], &[1.0, 0.0][..], 1.5, 0.4, -0.32626815145347676),
+            (&[0.5], &[1.0, 0.0], 1.5, 0.5027, -0.655746831180573),
+            // e^{-s}/(s + 1): s = W₀(-kp·e) - 1.
+            (&[1.0], &[1.0, 1.0], 1.0, 0.1, -1.409315107563665),
+            (&[1.0], &[1.0, 1.0], 1.0, 0.3, -1.4597235415989203),
+            (&[1.0], &[1.0, 1.0], 1.0, 2.0, -0.09248432229146653),
+        ];
+        for (num, den, delay, kp, alpha) in cases {
+            let rf = RootFinder::proportional(&Plant::new(num, den, delay).unwrap());
+            let mut ws = Workspace::default();
+            let a = rf.abscissa(kp, 0.0, &mut ws, false);
+            assert!((a - alpha).abs() < 1e-9, "kp {kp}: {a} for {alpha}");
+        }
+    }
+
+    #[test]
     fn double_root_at_the_origin_is_not_stable() {
         // G = 1/s, kp = ki = 0: Δ = s² (with or without a delay).
         for delay in [0.0, 1.0] {

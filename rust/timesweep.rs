@@ -1732,11 +1732,8 @@ pub fn time_sweep(
             // damped mode beside a delay: -8.9e-3 for -1.03e-3, a horizon
             // nine times short, hostile finding): a horizon of our own
             // takes the certified abscissa.
-            // A P loop keeps the model's: its certified abscissa came out 0
-            // on an integrator and several times too fast on the CSTR (a
-            // horizon of 110.6 s for a loop settling in 391 s), left for
-            // the next session. NaN where roots cluster: the model's too.
-            if horizon.is_none() && plant.has_delay() && i != 0.0 {
+            // NaN where roots cluster: the model's.
+            if horizon.is_none() && plant.has_delay() {
                 let certified = stab.abscissa(p, i, ws);
                 return (true, if certified.is_nan() { a } else { certified }, speed);
             }
