@@ -1,7 +1,8 @@
 //! Criterion benches of the core kernels: the J grid minimum (pairs of
 //! controller × frequency), the peak refinement, and the closed-loop roots.
 use _native::count::{Counter, Walk};
-use _native::criterion::{grid_minimum, refine_peak, FrequencyData, Pairs, Row, RowCoeffs, TILE};
+use _native::criterion::{grid_minimum, FrequencyData, Pairs, Row, RowCoeffs, TILE};
+use _native::peak::refine_peak;
 use _native::roots::{RootFinder, Workspace};
 use _native::{charpoly::CharPoly, DelayModel, Plant};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};

@@ -5,26 +5,34 @@
 //! |1 + L|² = a·kp² + b·kp + c with a, b, c per frequency: each (controller,
 //! frequency) pair then costs two fused multiply-adds and a min. Lists of
 //! pairs use the affine form (four FMAs and a multiply). The grid minimum is
-//! refined by Newton (Brent as the safeguard) on the exact |1 + L|².
+//! refined off the grid in `peak`.
 use crate::plant::Plant;
 use crate::poly;
 use num_complex::Complex64 as C;
 
 /// G(jω) once per frequency, as the coefficients of the affine map
 /// Re(1+L) = 1 + kp·Re G + ki·re_i, Im(1+L) = kp·Im G + ki·im_i (G/(jω)
-/// kept to spare the kernel a division); and dG/dω, for the cubic Hermite
-/// model of |1 + L|² between grid points.
+/// kept to spare the kernel a division); dG/dω, for the cubic Hermite
+/// model of |1 + L|² between grid points; and exp(-jτω), from which the
+/// refinement reaches nearby frequencies without a sine or cosine.
 pub struct FrequencyData {
     pub w: Vec<f64>,
-    g: Vec<C>,
+    pub(crate) g: Vec<C>,
     re_i: Vec<f64>,
     im_i: Vec<f64>,
-    dg: Vec<C>,
+    pub(crate) dg: Vec<C>,
+    pub(crate) delay_term: Vec<C>,
 }
 
 impl FrequencyData {
     pub fn new(plant: &Plant, w: &[f64]) -> Self {
-        let (g, dg): (Vec<C>, Vec<C>) = w.iter().map(|&w| plant_derivative(plant, w)).unzip();
+        let (mut g, mut dg, mut delay_term) = (vec![], vec![], vec![]);
+        for &w in w {
+            let (gw, dgw, e) = plant_derivative(plant, w);
+            g.push(gw);
+            dg.push(dgw);
+            delay_term.push(e);
+        }
         FrequencyData {
             w: w.to_vec(),
             // G/(jω) = (Im G - j Re G)/ω
@@ -32,6 +40,7 @@ impl FrequencyData {
             im_i: g.iter().zip(w).map(|(g, w)| -g.re / w).collect(),
             g,
             dg,
+            delay_term,
         }
     }
 
@@ -327,8 +336,8 @@ pub fn grid_minimum<L: Controllers>(fd: &FrequencyData, l: &L, m: &mut [f64], at
     tile_body::<false, L>(fd, l, m, at)
 }
 
-/// G(jω) and dG/dω = j G'(s) at s = jω, with the exact delay.
-fn plant_derivative(plant: &Plant, w: f64) -> (C, C) {
+/// G(jω), dG/dω = j G'(s) at s = jω (with the exact delay) and exp(-jτω).
+fn plant_derivative(plant: &Plant, w: f64) -> (C, C, C) {
     let s = C::new(0.0, w);
     let (n, n1) = poly::eval_with_derivative(plant.num(), s);
     let (d, d1) = poly::eval_with_derivative(plant.den(), s);
@@ -336,269 +345,13 @@ fn plant_derivative(plant: &Plant, w: f64) -> (C, C) {
     let r = n / d;
     let g = r * e;
     let dg = ((n1 - r * d1) / d - r * plant.delay()) * e;
-    (g, C::new(0.0, 1.0) * dg)
-}
-
-/// |1 + L(jω)|² and its ω-derivative at grid point k, from the stored G, G'.
-fn grid_value_slope(fd: &FrequencyData, (kp, ki): (f64, f64), k: usize) -> (f64, f64) {
-    let w = fd.w[k];
-    let c = C::new(kp, -ki / w);
-    let dc = C::new(0.0, ki / (w * w));
-    let f = C::new(1.0, 0.0) + c * fd.g[k];
-    let df = dc * fd.g[k] + c * fd.dg[k];
-    (f.norm_sqr(), 2.0 * (f.conj() * df).re)
-}
-
-/// |1 + L(jω)|² with the exact plant.
-#[inline]
-pub fn return_difference2(plant: &Plant, kp: f64, ki: f64, w: f64) -> f64 {
-    let s = C::new(0.0, w);
-    (C::new(1.0, 0.0) + (s.inv() * ki + kp) * plant.eval(s)).norm_sqr()
-}
-
-/// f(ω) = |1 + L(jω)|² with f' and f'' (derivatives in ω), from the
-/// exact plant: L = C·R·e^{-τs}, R = num/den, C = kp + ki/s.
-pub fn return_difference2_derivs(plant: &Plant, kp: f64, ki: f64, w: f64) -> (f64, f64, f64) {
-    let s = C::new(0.0, w);
-    let tau = plant.delay();
-    let (n, n1, n2) = poly::eval_with_derivatives2(plant.num(), s);
-    let (d, d1, d2) = poly::eval_with_derivatives2(plant.den(), s);
-    let dinv = poly::recip(d);
-    let r = n * dinv;
-    let r1 = (n1 - r * d1) * dinv;
-    let r2 = (n2 - r1 * d1 * 2.0 - r * d2) * dinv;
-    let e = C::from_polar(1.0, -tau * w);
-    let g = r * e;
-    let g1 = (r1 - r * tau) * e;
-    let g2 = (r2 - r1 * (2.0 * tau) + r * (tau * tau)) * e;
-    let inv = C::new(0.0, -1.0 / w);
-    let c = inv * ki + kp;
-    let c1 = -inv * inv * ki;
-    let c2 = inv * inv * inv * (2.0 * ki);
-    let f = C::new(1.0, 0.0) + c * g;
-    let l1 = c1 * g + c * g1;
-    let l2 = c2 * g + c1 * g1 * 2.0 + c * g2;
-    // d/dω = j d/ds: F' = j L', F'' = -L''.
-    let f1 = C::new(0.0, 1.0) * l1;
-    let f2 = -l2;
-    (
-        f.norm_sqr(),
-        2.0 * (f.conj() * f1).re,
-        2.0 * (f1.norm_sqr() + (f.conj() * f2).re),
-    )
-}
-
-/// Newton on f' from `x` inside [a, b]: (x, f(x)), or None when a step
-/// leaves the bracket, f'' is not positive, or it does not settle.
-fn newton_min(
-    fd2: impl Fn(f64) -> (f64, f64, f64),
-    mut x: f64,
-    a: f64,
-    b: f64,
-) -> Option<(f64, f64)> {
-    for _ in 0..12 {
-        let (f, g, h) = fd2(x);
-        if h.is_nan() || h <= 0.0 {
-            return None;
-        }
-        let step = g / h;
-        x -= step;
-        if x.is_nan() || x <= a || x >= b {
-            return None;
-        }
-        // The quadratic model's minimum f - g²/2h is off by O(step³): taken
-        // once the correction itself is below 1e-10 of f (from the
-        // parabola's vertex, often at the first evaluation), or the step
-        // below rounding.
-        let correction = 0.5 * g * step;
-        if correction.abs() <= 1e-10 * f || step.abs() <= 1e-13 * x {
-            return Some((x, (f - correction).max(0.0)));
-        }
-    }
-    None
-}
-
-/// Brent's minimisation of f on [a, b] (golden section with parabolic
-/// steps), to a relative tolerance on the abscissa. Returns (x, f(x)).
-pub fn brent_min(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, rtol: f64) -> (f64, f64) {
-    const GOLD: f64 = 0.381_966_011_250_105_1;
-    let mut x = a + GOLD * (b - a);
-    let (mut w, mut v) = (x, x);
-    let mut fx = f(x);
-    let (mut fw, mut fv) = (fx, fx);
-    let (mut d, mut e) = (0.0f64, 0.0f64);
-    for _ in 0..200 {
-        let m = 0.5 * (a + b);
-        let tol = rtol * x.abs() + 1e-300;
-        let tol2 = 2.0 * tol;
-        if (x - m).abs() <= tol2 - 0.5 * (b - a) {
-            break;
-        }
-        let mut golden = true;
-        if e.abs() > tol {
-            let r = (x - w) * (fx - fv);
-            let q0 = (x - v) * (fx - fw);
-            let mut p = (x - v) * q0 - (x - w) * r;
-            let mut q = 2.0 * (q0 - r);
-            if q > 0.0 {
-                p = -p;
-            }
-            q = q.abs();
-            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
-                e = d;
-                d = p / q;
-                let u = x + d;
-                if u - a < tol2 || b - u < tol2 {
-                    d = if x < m { tol } else { -tol };
-                }
-                golden = false;
-            }
-        }
-        if golden {
-            e = if x < m { b - x } else { a - x };
-            d = GOLD * e;
-        }
-        let u = if d.abs() >= tol {
-            x + d
-        } else {
-            x + tol.copysign(d)
-        };
-        let fu = f(u);
-        if fu <= fx {
-            if u < x {
-                b = x;
-            } else {
-                a = x;
-            }
-            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
-        } else {
-            if u < x {
-                a = u;
-            } else {
-                b = u;
-            }
-            if fu <= fw || w == x {
-                (v, fv, w, fw) = (w, fw, u, fu);
-            } else if fu <= fv || v == x || v == w {
-                (v, fv) = (u, fu);
-            }
-        }
-    }
-    (x, fx)
-}
-
-/// Where Newton starts: the minimum of the cubic Hermite model of
-/// |1 + L|² on the grid interval beside ω_k where the slope changes sign,
-/// from the values and slopes of the stored G and G' (off the true minimum
-/// by O(h³) of the grid's spacing h, so that one exact evaluation usually
-/// settles the peak); ω_k when the model has no such minimum.
-fn hermite_start(fd: &FrequencyData, pi: (f64, f64), k: usize) -> f64 {
-    let (fk, dk) = grid_value_slope(fd, pi, k);
-    let j = if dk < 0.0 { k + 1 } else { k.wrapping_sub(1) };
-    if j >= fd.len() {
-        return fd.w[k];
-    }
-    let (fj, dj) = grid_value_slope(fd, pi, j);
-    let ((x0, f0, d0), (x1, f1, d1)) = if j > k {
-        ((fd.w[k], fk, dk), (fd.w[j], fj, dj))
-    } else {
-        ((fd.w[j], fj, dj), (fd.w[k], fk, dk))
-    };
-    if !(d0 < 0.0 && d1 > 0.0) {
-        return fd.w[k];
-    }
-    // p'(t) = A t² + B t + C on t in [0, 1], with p' < 0 at 0 and > 0 at 1:
-    // one root in between, taken by the stable form of the quadratic.
-    let h = x1 - x0;
-    let a = 6.0 * (f0 - f1) + 3.0 * h * (d0 + d1);
-    let b = 6.0 * (f1 - f0) - h * (4.0 * d0 + 2.0 * d1);
-    let c = h * d0;
-    let disc = (b * b - 4.0 * a * c).max(0.0);
-    let q = -0.5 * (b + disc.sqrt().copysign(b));
-    let t = [q / a, c / q]
-        .into_iter()
-        .find(|t| (0.0..=1.0).contains(t))
-        .unwrap_or(0.5);
-    x0 + t * h
-}
-
-/// The peak of |S| for one controller, from its grid minimum `grid_value`
-/// at index `k`: Newton on the exact |1 + L|² between the neighbouring grid
-/// points (Brent and the bracket's ends when Newton does not settle below
-/// the grid value), the end points checked at the grid's ends (the band's
-/// edge), then the limit at ω → ∞ when the band is unbounded.
-/// Returns (J, ω of the peak).
-pub fn refine_peak(
-    plant: &Plant,
-    fd: &FrequencyData,
-    kp: f64,
-    ki: f64,
-    k: usize,
-    grid_value: f64,
-    w1: f64,
-) -> (f64, f64) {
-    let n = fd.len();
-    let (lo, hi) = (fd.w[k.saturating_sub(1)], fd.w[(k + 1).min(n - 1)]);
-    let f = |w: f64| return_difference2(plant, kp, ki, w);
-    let fd2 = |w: f64| return_difference2_derivs(plant, kp, ki, w);
-    let newton = newton_min(fd2, hermite_start(fd, (kp, ki), k), lo, hi)
-        .filter(|&(_, v)| v <= grid_value * (1.0 + 1e-9));
-    let (mut w, mut v) = newton.unwrap_or_else(|| {
-        let inside = if hi > lo {
-            brent_min(f, lo, hi, 1e-12)
-        } else {
-            (fd.w[k], f(fd.w[k]))
-        };
-        [(lo, f(lo)), (hi, f(hi))]
-            .into_iter()
-            .fold(inside, |best, c| if c.1 < best.1 { c } else { best })
-    });
-    if k == 0 || k + 1 == n {
-        let edge = f(fd.w[k]);
-        if edge < v {
-            (w, v) = (fd.w[k], edge);
-        }
-    }
-    if w1.is_infinite() {
-        let at_infinity = limit_return_difference2(plant, kp);
-        if at_infinity <= v {
-            return (1.0 / at_infinity.sqrt(), f64::INFINITY);
-        }
-    }
-    (1.0 / v.sqrt(), w)
-}
-
-/// lim_{ω→∞} |1 + L|²: 1 for a strictly proper plant, |1 + kp·n0/d0|² for
-/// a biproper one.
-pub fn limit_return_difference2(plant: &Plant, kp: f64) -> f64 {
-    if plant.relative_degree() == 0 {
-        (1.0 + kp * plant.num()[0] / plant.den()[0]).powi(2)
-    } else {
-        1.0
-    }
+    (g, C::new(0.0, 1.0) * dg, e)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn brent_finds_a_parabola_minimum() {
-        let (x, fx) = brent_min(|x| (x - 0.3).powi(2) + 2.0, 0.0, 1.0, 1e-12);
-        assert!((x - 0.3).abs() < 1e-9 && (fx - 2.0).abs() < 1e-15);
-    }
-
-    #[test]
-    fn derivatives_match_differences() {
-        let p = Plant::new(&[1.0, 0.5], &[2.0, 3.0, 1.0, 0.2], 1.3).unwrap();
-        let (w, h) = (0.7, 1e-5);
-        let (f, g, c) = return_difference2_derivs(&p, 1.5, 0.4, w);
-        let fp = return_difference2(&p, 1.5, 0.4, w + h);
-        let fm = return_difference2(&p, 1.5, 0.4, w - h);
-        assert!((f - return_difference2(&p, 1.5, 0.4, w)).abs() < 1e-14);
-        assert!((g - (fp - fm) / (2.0 * h)).abs() < 1e-8 * (1.0 + g.abs()));
-        assert!((c - (fp - 2.0 * f + fm) / (h * h)).abs() < 1e-4 * (1.0 + c.abs()));
-    }
+    use crate::peak::return_difference2;
 
     #[test]
     fn skipped_blocks_change_nothing() {

@@ -5,6 +5,7 @@ pub mod charpoly;
 pub mod count;
 pub mod criterion;
 pub mod error;
+pub mod peak;
 pub mod plant;
 pub mod poly;
 pub mod prepared;

@@ -1,9 +1,8 @@
 //! J and the achieved decay over many controllers: lists of (kp, ki) pairs
 //! and rectangular grids, in tiles, in parallel above a threshold.
-use crate::criterion::{
-    grid_minimum, refine_peak, Controllers, FrequencyData, Pairs, Row, RowCoeffs, TILE,
-};
+use crate::criterion::{grid_minimum, Controllers, FrequencyData, Pairs, Row, RowCoeffs, TILE};
 use crate::error::{Error, Result};
+use crate::peak::refine_peaks;
 use crate::prepared::Prepared;
 use crate::raster::{self, fill_row, Boundaries, Interval};
 use crate::region::{DRegion, Membership};
@@ -78,26 +77,57 @@ impl Peaks<'_> {
         w_peak: &mut [f64],
     ) {
         let (mut m, mut at) = ([0.0; TILE], [0u64; TILE]);
+        // The stable controllers of a tile, refined together.
+        let mut picked = Picked::default();
         for start in (0..kp.len()).step_by(TILE) {
             let end = (start + TILE).min(kp.len());
             grid_minimum(&self.fd, &tile(start, end), &mut m, &mut at);
+            picked.clear();
             for i in start..end {
-                (j[i], w_peak[i]) = if stable[i] {
-                    let k = at[i - start] as usize;
-                    refine_peak(
-                        self.plant.plant(),
-                        &self.fd,
-                        kp[i],
-                        ki(i),
-                        k,
-                        m[i - start],
-                        self.w1,
-                    )
-                } else {
-                    (f64::INFINITY, f64::NAN)
-                };
+                (j[i], w_peak[i]) = (f64::INFINITY, f64::NAN);
+                if stable[i] {
+                    picked.index.push(i);
+                    picked.kp.push(kp[i]);
+                    picked.ki.push(ki(i));
+                    picked.at.push(at[i - start] as usize);
+                    picked.grid.push(m[i - start]);
+                }
+            }
+            picked.out.resize(picked.index.len(), (0.0, 0.0));
+            refine_peaks(
+                self.plant.plant(),
+                &self.fd,
+                self.w1,
+                (&picked.kp, &picked.ki),
+                (&picked.at, &picked.grid),
+                &mut picked.out,
+            );
+            for (&i, &(v, w)) in picked.index.iter().zip(&picked.out) {
+                (j[i], w_peak[i]) = (v, w);
             }
         }
+    }
+}
+
+/// `Peaks::compute`'s buffers for the stable controllers of a tile.
+#[derive(Default)]
+struct Picked {
+    index: Vec<usize>,
+    kp: Vec<f64>,
+    ki: Vec<f64>,
+    at: Vec<usize>,
+    grid: Vec<f64>,
+    out: Vec<(f64, f64)>,
+}
+
+impl Picked {
+    fn clear(&mut self) {
+        self.index.clear();
+        self.kp.clear();
+        self.ki.clear();
+        self.at.clear();
+        self.grid.clear();
+        self.out.clear();
     }
 }
 
