@@ -130,13 +130,15 @@ def _draw(cat: Catalogue, name: str, out: Path) -> None:
 
 def prepare() -> None:
     """Get this process ready to draw figures: import matplotlib (0.3 s) and
-    draw one small figure to PNG and SVG with mathematical text, which loads
-    the fonts and builds the mathtext parser (about 0.1 s the first figure
-    would pay otherwise).
+    scipy.optimize (0.35 s: the map's region finds the largest decay with
+    it), and draw one small figure to PNG and SVG with mathematical text,
+    which loads the fonts and builds the mathtext parser (about 0.1 s the
+    first figure would pay otherwise).
 
     A worker that will draw the report's figures runs it while the catalogue
     is computed elsewhere (the command line does)."""
     import matplotlib.pyplot as plt
+    import scipy.optimize  # noqa: F401
 
     fig, ax = plt.subplots(figsize=(1, 1))
     ax.set_xlabel(r"$k_p$")
