@@ -340,41 +340,7 @@ struct Batch {
 }
 
 fn lanes(plant: &Plant, fd: &FrequencyData, b: &Batch, w1: f64) -> [Option<(f64, f64)>; LANES] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the feature the function was compiled for is present.
-            return unsafe { lanes_avx512(plant, fd, b, w1) };
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { lanes_avx2(plant, fd, b, w1) };
-        }
-    }
-    lanes_body(plant, fd, b, w1)
-}
-
-// No FMA: Rust does not contract a·b + c, so every build gives the same bits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn lanes_avx512(
-    plant: &Plant,
-    fd: &FrequencyData,
-    b: &Batch,
-    w1: f64,
-) -> [Option<(f64, f64)>; LANES] {
-    lanes_body(plant, fd, b, w1)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn lanes_avx2(
-    plant: &Plant,
-    fd: &FrequencyData,
-    b: &Batch,
-    w1: f64,
-) -> [Option<(f64, f64)>; LANES] {
-    lanes_body(plant, fd, b, w1)
+    crate::simd::widest(#[inline(always)] || lanes_body(plant, fd, b, w1))
 }
 
 /// The usual path of `refine_peak` in lanes, in passes that each vectorise:

@@ -1,0 +1,36 @@
+//! Run-time dispatch to the widest vectors the CPU has.
+//!
+//! Code written as loops over fixed-size lanes vectorises by itself; built
+//! for the baseline x86-64 it gets SSE2 only. `widest(f)` runs `f` from a
+//! copy compiled for AVX-512 or AVX2 when the CPU has them: `f`, and what
+//! it inlines, then use the wider registers. No FMA is enabled: Rust does
+//! not contract a·b + c, so every copy gives the same bits.
+
+/// `f()`, from its AVX-512 or AVX2 copy where the CPU has the feature.
+#[inline(always)]
+pub fn widest<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the feature the copy was compiled for is present.
+            return unsafe { avx512(f) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { avx2(f) };
+        }
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn avx512<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
