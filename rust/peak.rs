@@ -340,7 +340,10 @@ struct Batch {
 }
 
 fn lanes(plant: &Plant, fd: &FrequencyData, b: &Batch, w1: f64) -> [Option<(f64, f64)>; LANES] {
-    crate::simd::widest(#[inline(always)] || lanes_body(plant, fd, b, w1))
+    crate::simd::widest(
+        #[inline(always)]
+        || lanes_body(plant, fd, b, w1),
+    )
 }
 
 /// The usual path of `refine_peak` in lanes, in passes that each vectorise:
