@@ -255,7 +255,10 @@ pub fn refine_peak(
         } else {
             (fd.w[k], f(fd.w[k]))
         };
-        [(lo, f(lo)), (hi, f(hi))]
+        // Brent may settle in a local minimum above the grid point's value
+        // (a coarse grid beside a delay, hostile finding): never worse
+        // than the grid.
+        [(lo, f(lo)), (fd.w[k], f(fd.w[k])), (hi, f(hi))]
             .into_iter()
             .fold(inside, |best, c| if c.1 < best.1 { c } else { best })
     });
@@ -265,20 +268,43 @@ pub fn refine_peak(
             (w, v) = (fd.w[k], edge);
         }
     }
-    finish(plant, kp, (w, v), w1)
+    finish(plant, (kp, ki), (w, v), w1)
 }
 
-/// (J, ω) from the least |1 + L|² found, `v` at ω = `w`, or from its limit
-/// at ω → ∞ when the band is unbounded and that is no larger.
+/// (J, ω) from the least |1 + L|² found, `v` at ω = `w`, or from its limits
+/// where they are no larger: at ω → ∞ when the band is unbounded, and at
+/// ω → 0 under P control (ki = 0: |S| tends to 1/|1 + kp·G(0)| there, which
+/// a grid that starts above 0 only approaches; hostile finding).
 #[inline(always)]
-fn finish(plant: &Plant, kp: f64, (w, v): (f64, f64), w1: f64) -> (f64, f64) {
-    if w1.is_infinite() {
-        let at_infinity = limit_return_difference2(plant, kp);
-        if at_infinity <= v {
-            return (1.0 / at_infinity.sqrt(), f64::INFINITY);
+fn finish(plant: &Plant, (kp, ki): (f64, f64), (w, v): (f64, f64), w1: f64) -> (f64, f64) {
+    let mut best = (w, v);
+    if ki == 0.0 {
+        let at_zero = limit_at_zero(plant, kp);
+        if at_zero < best.1 {
+            best = (0.0, at_zero);
         }
     }
-    (1.0 / v.sqrt(), w)
+    if w1.is_infinite() {
+        let at_infinity = limit_return_difference2(plant, kp);
+        if at_infinity <= best.1 {
+            best = (f64::INFINITY, at_infinity);
+        }
+    }
+    (1.0 / best.1.sqrt(), best.0)
+}
+
+/// lim_{ω→0} |1 + kp·G(jω)|² of a P loop: |1 + kp·G(0)|², or infinity
+/// where G has a pole at 0 (|L| grows without bound).
+fn limit_at_zero(plant: &Plant, kp: f64) -> f64 {
+    let (n0, d0) = (
+        plant.num()[plant.num().len() - 1],
+        plant.den()[plant.den().len() - 1],
+    );
+    if d0 == 0.0 {
+        f64::INFINITY
+    } else {
+        (1.0 + kp * n0 / d0).powi(2)
+    }
 }
 
 /// lim_{ω→∞} |1 + L|²: 1 for a strictly proper plant, |1 + kp·n0/d0|² for
@@ -418,7 +444,7 @@ fn lanes_body(
         }
         if let Some((w, Some(v))) = newton_step(fgh[l], x[l], lo[l], hi[l]) {
             if v <= b.grid[l] * (1.0 + 1e-9) {
-                out[l] = Some(finish(plant, b.kp[l], (w, v), w1));
+                out[l] = Some(finish(plant, (b.kp[l], b.ki[l]), (w, v), w1));
             }
         }
     }

@@ -19,13 +19,30 @@ pub struct Sweep {
     pub admissible: Vec<bool>,
 }
 
-/// Checks a frequency grid: non-empty, finite, positive, increasing, inside the band.
+/// Frequencies a grid may hold.
+const FREQUENCY_RANGE: (f64, f64) = (1e-100, 1e100);
+
+/// Checks a frequency grid: non-empty, finite, in FREQUENCY_RANGE, increasing, inside the band.
 pub fn check_frequencies(w: &[f64], w1: f64) -> Result<()> {
     if w.is_empty() {
         return Err(Error::argument("w", "needs at least one frequency"));
     }
     if !w.iter().all(|&x| x.is_finite() && x > 0.0) {
         return Err(Error::argument("w", "frequencies must be finite and > 0"));
+    }
+    // |1 + L|² holds (ki/ω)²: beyond these it leaves doubles (NaN once, on
+    // [1e-300, 1e-299]: hostile finding).
+    if let Some(bad) = w
+        .iter()
+        .find(|&&x| !(FREQUENCY_RANGE.0..=FREQUENCY_RANGE.1).contains(&x))
+    {
+        return Err(Error::argument(
+            "w",
+            format!(
+                "frequencies must lie in [{:e}, {:e}], got {bad:e}",
+                FREQUENCY_RANGE.0, FREQUENCY_RANGE.1
+            ),
+        ));
     }
     if !w.windows(2).all(|p| p[0] < p[1]) {
         return Err(Error::argument(

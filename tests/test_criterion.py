@@ -135,6 +135,44 @@ def test_frequency_grid_errors():
         hinfpi.sensitivity_peak(p, 1.0, 0.05, w=[-0.1, 0.2])
     with pytest.raises(ArgumentError, match="w1"):
         hinfpi.sensitivity_peak(p, 1.0, 0.05, w1=0.1, w=[0.05, 0.2])
+    # (ki/w)^2 beyond doubles: J was NaN.
+    with pytest.raises(ArgumentError, match="^w: .*lie in"):
+        hinfpi.sensitivity_peak(p, 0.5, 0.3, w=[1e-300, 1e-299])
+
+
+def _numpy_s(plant, kp, ki, w):
+    """|S(jw)| from numpy alone."""
+    s = 1j * np.asarray(w)
+    g = np.polyval(plant.num, s) / np.polyval(plant.den, s) * np.exp(-plant.delay * s)
+    return 1 / np.abs(1 + (kp + ki / s) * g)
+
+
+def test_j_is_never_below_a_sample_of_its_own_grid():
+    # Coarse grids beside a delay: Brent settled in a local minimum of |1 + L|
+    # above the grid point's, and J came out below |S| at one of the grid's
+    # frequencies (1.29622 for |S(j0.4)| = 1.33872; hostile finding).
+    rng = np.random.default_rng(7)
+    cases = [(hinfpi.Plant.fopdt(1.0, 0.5, 5.0), 0.3, 0.05, np.array([0.1, 0.4, 3.0]))]
+    for _ in range(60):
+        plant = hinfpi.Plant.fopdt(1.0, rng.uniform(0.1, 2.0), rng.uniform(1.0, 20.0))
+        w = np.sort(rng.uniform(0.01, 3.0, 3))
+        cases.append((plant, rng.uniform(0.05, 0.5), rng.uniform(0.0, 0.1), w))
+    for plant, kp, ki, w in cases:
+        j, _ = hinfpi.sensitivity_peak(plant, kp, ki, w=w)
+        if np.isfinite(j):
+            assert j >= _numpy_s(plant, kp, ki, w).max() * (1 - 1e-12)
+
+
+def test_a_p_loop_peaks_at_zero_frequency():
+    # (2s + 1)/(s + 1) under kp = 30: |S| = |s + 1|/|61 s + 31| falls from 1/31
+    # at w = 0 to 1/61: the sup is the limit at 0, which a grid starting above
+    # 0 only approaches (0.0322569 for 1/31; hostile finding).
+    plant = hinfpi.Plant([2.0, 1.0], [1.0, 1.0])
+    j, wp = hinfpi.sensitivity_peak(plant, 30.0, 0.0)
+    assert j == pytest.approx(1 / 31, rel=1e-12) and wp == 0.0
+    # With integral action |S(0)| = 0: the limit plays no part.
+    j, wp = hinfpi.sensitivity_peak(plant, 30.0, 1.0)
+    assert wp > 0 and j == pytest.approx(_numpy_s(plant, 30.0, 1.0, [wp])[0], rel=1e-12)
 
 
 @pytest.mark.parametrize("case", range(len(LOOPS)))

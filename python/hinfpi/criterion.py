@@ -129,7 +129,8 @@ def sensitivity_peak(
     J, w_peak : ndarray
         ``J`` is ``inf`` (and ``w_peak`` NaN) where the closed loop is
         unstable. ``w_peak`` is ``inf`` when the supremum is the limit at
-        infinite frequency.
+        infinite frequency, and 0 when it is the limit at ω → 0 (P control,
+        ``ki = 0``, where ``|S| → 1/|1 + kp·G(0)|``).
     """
     if isinstance(plant, Family):
         return _worst_peak(plant, *gains(kp, ki), w1=w1, w=w)

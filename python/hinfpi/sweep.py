@@ -62,7 +62,8 @@ class Sweep:
         ``sup_{0<ω≤w1} |S(jω)|``, refined off the frequency grid; ``inf``
         where the loop is unstable.
     w_peak : ndarray
-        Frequency of the peak (NaN where unstable, inf for the limit at ∞).
+        Frequency of the peak (NaN where unstable, inf for the limit at ∞, 0
+        for the limit at ω → 0 of a P loop).
     abscissa : ndarray
         Largest real part of the closed-loop roots (the largest over the
         members of a family). Computed on first use: it costs a root search at
