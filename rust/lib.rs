@@ -102,9 +102,15 @@ pub fn contains(plant: &Prepared, region: DRegion, kp: &[f64], ki: &[f64]) -> Re
     raster::settle(plant, &m, kp, ki, |p, i, ws| m.contains(p, i, ws))
 }
 
-/// Spectral abscissa max Re s of the closed loop at each (kp, ki).
-pub fn abscissa(plant: &Prepared, kp: &[f64], ki: &[f64]) -> Result<Vec<f64>> {
-    let f = plant.finder();
+/// Spectral abscissa max Re s of the closed loop at each (kp, ki): of the
+/// PI loop, or with `proportional` of the P loop den + kp·num·e^{-τs}
+/// (ki ignored; no root at 0).
+pub fn abscissa(plant: &Prepared, kp: &[f64], ki: &[f64], proportional: bool) -> Result<Vec<f64>> {
+    let f = if proportional {
+        plant.proportional()
+    } else {
+        plant.finder()
+    };
     map_pairs(kp, ki, |p, i, ws| f.abscissa(p, i, ws, true))
 }
 

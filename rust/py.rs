@@ -143,15 +143,17 @@ impl CorePlant {
         Ok(PyArray1::from_vec(py, v))
     }
 
-    /// The certified spectral abscissa at each (kp[i], ki[i]).
+    /// The certified spectral abscissa at each (kp[i], ki[i]): of the PI
+    /// loop, or with `proportional` of the P loop (ki ignored).
     fn abscissa<'py>(
         &self,
         py: Python<'py>,
         kp: Array<'py>,
         ki: Array<'py>,
+        proportional: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let (kp, ki) = gains(&kp, &ki)?;
-        let v = run(py, || crate::abscissa(&self.0, kp, ki))?;
+        let v = run(py, || crate::abscissa(&self.0, kp, ki, proportional))?;
         Ok(PyArray1::from_vec(py, v))
     }
 

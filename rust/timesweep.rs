@@ -1798,20 +1798,23 @@ pub fn time_sweep(
             kinked = fine > m;
             h = plant.delay() / fine as f64;
         }
-        // Never coarser than accuracy needs. Past MAX_STEPS a horizon of
-        // our own is cut (and the loop reported as not settled within it,
-        // if so); a horizon asked for, or one the kinks' step cannot cover,
-        // is not.
-        if span > MAX_STEPS as f64 * h && (horizon.is_some() || kinked) {
+        // Never coarser than accuracy needs. Past MAX_STEPS a horizon under
+        // max_horizon is cut (a loop not settled within it is reported so,
+        // as max_horizon says); a horizon asked for, one of our own without
+        // a bound (it promises to show the loop settling: a fast lag beside
+        // a delay was reported as never settling, hostile finding), or one
+        // the kinks' step cannot cover, is not.
+        if span > MAX_STEPS as f64 * h && (horizon.is_some() || cap.is_none() || kinked) {
             let (name, what) = match (horizon, cap) {
                 (Some(_), _) => ("t", "the horizon t"),
                 (None, Some(_)) => ("max_horizon", "the horizon"),
                 (None, None) => ("max_horizon", "its own horizon"),
             };
-            let why = match (kinked, plant.has_delay()) {
-                (true, _) => "for a lag far faster than the delay",
-                (false, true) => "the step asked for, made to divide the delay",
-                (false, false) => "the step asked for",
+            let why = match (kinked, horizon.is_some(), plant.has_delay()) {
+                (true, _, _) => "for a lag far faster than the delay",
+                (false, false, _) => "for the loop's fast roots",
+                (false, true, true) => "the step asked for, made to divide the delay",
+                (false, true, false) => "the step asked for",
             };
             return Err(Error::argument(
                 name,

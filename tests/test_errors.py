@@ -115,7 +115,7 @@ def test_native_errors_map_to_hinfpi_errors():
     with pytest.raises(ArgumentError, match="method"):
         core.approximate("bessel", 2)
     with pytest.raises(ArgumentError, match="kp, ki"):
-        core.abscissa(np.ones(2), np.ones(3))
+        core.abscissa(np.ones(2), np.ones(3), False)
 
 
 def _module(name):

@@ -180,6 +180,35 @@ def test_a_lag_too_fast_for_any_step_is_refused():
         hinfpi.time_sweep(plant, [1.8], [0.3])
 
 
+def test_an_own_horizon_past_the_steps_allowed_is_refused_not_cut():
+    # A fast lag beside a delay under P control: the own horizon, 3898 s (an
+    # abscissa of -0.00201), needs more than 2e6 steps. It was cut to 1726 s
+    # and the loop, which settles at 1953 s, reported as never settling
+    # (hostile finding). Under max_horizon the cut is the bound's, as its
+    # documentation says, and the horizon reported shows it.
+    plant = hinfpi.Plant.fopdt(1.0, 0.01, 5.0)
+    with pytest.raises(ArgumentError, match=r"^max_horizon: .*pass max_horizon <= 1\.726"):
+        measure_pairs(plant, [0.99], [0.0])
+    out = measure_pairs(plant, [0.99], [0.0], max_horizon=5000.0)
+    assert out["horizon"][0] == pytest.approx(1726.2, rel=1e-4)
+
+
+def test_a_p_loop_beside_a_delay_gets_a_horizon_it_settles_in():
+    # 1e4 e^{-s}/(s^2 + 0.4 s + 1e4) under kp = 0.01: step_response took its
+    # horizon from a Pade model's abscissa (-0.607 for -0.167): 13.9 s, and the
+    # loop, which settles in 23.4 s, was reported as not settling.
+    plant = hinfpi.Plant([1e4], [1.0, 0.4, 1e4], 1.0)
+    kp = 0.01
+    r = hinfpi.step_response(plant, kp, 0.0)
+    t, yr, _ = rk4_delay(plant, kp, 0.0, 30.0, per_delay=2000)
+    final = hinfpi.responses.final_value(plant, kp, 0.0)
+    want = last_exit(t, yr / final, 1.0, 0.02)
+    assert 23.0 < want < 24.0
+    # step_response measures on its output samples: within 1 %.
+    assert r.settling_time == pytest.approx(want, rel=1e-2)
+    assert r.t[-1] > want
+
+
 def test_a_horizon_asked_for_is_neither_cut_nor_passed():
     # CSTR C2 of the design run (settles in 96.14 s). Steps of t/2e6, made
     # to divide the delay, were more than the core allows: the horizon was

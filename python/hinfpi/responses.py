@@ -143,14 +143,18 @@ def final_value(
 
 
 def _decay(plant: Plant, kp: float, ki: float) -> float:
-    """The closed loop's abscissa. For ki = 0, that of the P loop
+    """The closed loop's certified abscissa. For ki = 0, that of the P loop
     ``den + kp·num·e^{-τs}``, without the root at s = 0 of the PI
-    characteristic function; with a delay, from a Padé model, as a horizon
-    needs only its size."""
+    characteristic function (a Padé model's was used once: a horizon of
+    13.9 s for a loop settling in 23.4 s, hostile finding)."""
     if ki != 0:
         return float(abscissa(plant, kp, ki))
-    model = plant.approximate(Pade(10)) if plant.has_delay else plant
-    return float(np.roots(np.polyadd(model.den, kp * model.num)).real.max())
+    alpha = float(plant._core.abscissa(np.array([kp], float), np.zeros(1), True)[0])
+    if math.isnan(alpha):
+        # No certificate (clustered roots): a Padé model gives the size.
+        model = plant.approximate(Pade(10)) if plant.has_delay else plant
+        alpha = float(np.roots(np.polyadd(model.den, kp * model.num)).real.max())
+    return alpha
 
 
 def default_horizon(plant: Plant, kp: float, ki: float, band: float = 0.02) -> float:

@@ -57,7 +57,7 @@ def abscissa(
         return np.maximum.reduce([abscissa(p, kp, ki) for p in plant])
     plant = check_plant(plant)
     p, i, shape = gain_pair(*gains(kp, ki))
-    out = plant._core.abscissa(p, i).reshape(shape)
+    out = plant._core.abscissa(p, i, False).reshape(shape)
     bad = int(np.count_nonzero(np.isnan(out)))
     if bad:
         warnings.warn(

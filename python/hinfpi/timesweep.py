@@ -212,9 +212,11 @@ def time_sweep(
         than the delay needs steps near its time constant).
     max_horizon : float, optional
         Bound the own horizons: a controller whose slowest mode is slower
-        (near the stability boundary) is simulated this long only, and one
-        still out of the band then gets ``inf``. Each step costs the same
-        for every controller, so this bounds the sweep's time.
+        (near the stability boundary) is simulated this long only, or as
+        long as the core's most steps reach if that is shorter (its
+        ``horizon`` says which), and one still out of the band then gets
+        ``inf``. Each step costs the same for every controller, so this
+        bounds the sweep's time.
 
     Returns
     -------
@@ -224,9 +226,10 @@ def time_sweep(
     Raises
     ------
     ArgumentError
-        When a horizon asked for (`t`), or one that the steps of a fast lag
-        beside the delay must cover, needs more steps than the core allows:
-        it is never cut short.
+        When a horizon asked for (`t`), an own horizon without
+        `max_horizon`, or one that the steps of a fast lag beside the delay
+        must cover, needs more steps than the core allows: it is never cut
+        short (the message gives the longest that fits).
 
     Notes
     -----
