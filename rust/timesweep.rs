@@ -1843,18 +1843,68 @@ pub fn time_sweep(
             "a stable loop has no certified decay to derive a horizon from; pass one",
         ));
     }
-    // The work: (controller, step, steps), in lanes of LANES controllers
-    // sharing a step where the delay allows, by step and then length so a
-    // lane seldom waits for a longer one.
-    let mut work: Vec<(usize, f64, usize)> = out
+    // The work: (controller, step, steps).
+    let steps_of = |span: f64, h: f64| ((span / h - 1e-9).ceil() as usize).clamp(1, MAX_STEPS);
+    let work: Vec<(usize, f64, usize)> = out
         .iter()
         .enumerate()
         .filter(|(_, o)| o.step.is_finite())
-        .map(|(i, o)| {
-            let n = ((o.horizon / o.step - 1e-9).ceil() as usize).clamp(1, MAX_STEPS);
-            (i, o.step, n)
-        })
+        .map(|(i, o)| (i, o.step, steps_of(o.horizon, o.step)))
         .collect();
+    for (i, m) in simulate(&sim, work, (kp, ki)) {
+        out[i] = m;
+    }
+    // The rule reads the slowest mode's decay, not its residue: a stable
+    // loop still out of the band at the end of its own horizon (a large
+    // residue beside a small final value: settling at 60.54 s after a
+    // horizon of 57.2 s, hostile finding) runs again, four times as long,
+    // up to max_horizon or the steps allowed.
+    if horizon.is_none() {
+        for _ in 0..3 {
+            let again: Vec<(usize, f64, usize)> = out
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| o.stable && o.step.is_finite())
+                .filter(|(_, o)| {
+                    o.settling_time.is_infinite() || o.load_recovery_time.is_infinite()
+                })
+                .filter_map(|(i, o)| {
+                    let limit = cap.unwrap_or(f64::INFINITY).min(MAX_STEPS as f64 * o.step);
+                    let span = (4.0 * o.horizon).min(limit);
+                    (span > o.horizon * (1.0 + 1e-9)).then(|| (i, o.step, steps_of(span, o.step)))
+                })
+                .collect();
+            if again.is_empty() {
+                break;
+            }
+            for (i, m) in simulate(&sim, again, (kp, ki)) {
+                out[i] = m;
+            }
+        }
+    }
+    // A run ends at the first sample at or past the horizon asked for: what
+    // happens after it is not within it.
+    if let Some(t) = horizon {
+        for m in &mut out {
+            for time in [&mut m.settling_time, &mut m.load_recovery_time] {
+                if *time > t {
+                    *time = f64::INFINITY;
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Measures each (controller, step, steps) of `work`: in lanes of LANES
+/// controllers sharing a step where the delay allows, by step and then
+/// length so a lane seldom waits for a longer one.
+fn simulate(
+    sim: &Simulator,
+    mut work: Vec<(usize, f64, usize)>,
+    (kp, ki): (&[f64], &[f64]),
+) -> Vec<(usize, Metrics)> {
+    let plant = sim.plant;
     work.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
     let mut jobs: Vec<&[(usize, f64, usize)]> = Vec::new();
     let mut rest = &work[..];
@@ -1895,21 +1945,7 @@ pub fn time_sweep(
             job.iter().map(|w| w.0).zip(metrics).collect()
         })
         .collect();
-    for (i, m) in done.into_iter().flatten() {
-        out[i] = m;
-    }
-    // A run ends at the first sample at or past the horizon asked for: what
-    // happens after it is not within it.
-    if let Some(t) = horizon {
-        for m in &mut out {
-            for time in [&mut m.settling_time, &mut m.load_recovery_time] {
-                if *time > t {
-                    *time = f64::INFINITY;
-                }
-            }
-        }
-    }
-    Ok(out)
+    done.into_iter().flatten().collect()
 }
 
 #[cfg(test)]

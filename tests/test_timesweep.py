@@ -209,6 +209,21 @@ def test_a_p_loop_beside_a_delay_gets_a_horizon_it_settles_in():
     assert r.t[-1] > want
 
 
+def test_an_own_horizon_the_loop_does_not_settle_in_is_lengthened():
+    # (-80 s + 1) e^{-s}/(s^2 + 0.3 s + 0.02) under kp = 2e-4: the final value
+    # is 0.0099 and the zero gives the slow mode a residue far above it. The
+    # rule's horizon (the slowest mode's decay alone), 57.2 s, ended before
+    # the loop settles (60.54 s): reported as never settling (hostile finding).
+    plant = hinfpi.Plant([-80.0, 1.0], [1.0, 0.3, 0.02], 1.0)
+    kp = 2e-4
+    got = measure_pairs(plant, [kp], [0.0])
+    t, yr, _ = rk4_delay(plant, kp, 0.0, 80.0)
+    final = hinfpi.responses.final_value(plant, kp, 0.0)
+    want = last_exit(t, yr, final, 0.02 * final)
+    assert 60.0 < want < 61.0
+    assert got["settling_time"][0] == pytest.approx(want, rel=1e-6)
+
+
 def test_a_horizon_asked_for_is_neither_cut_nor_passed():
     # CSTR C2 of the design run (settles in 96.14 s). Steps of t/2e6, made
     # to divide the delay, were more than the core allows: the horizon was
