@@ -13,8 +13,9 @@ use num_complex::Complex64 as C;
 /// G(jω) once per frequency, as the coefficients of the affine map
 /// Re(1+L) = 1 + kp·Re G + ki·re_i, Im(1+L) = kp·Im G + ki·im_i (G/(jω)
 /// kept to spare the kernel a division); dG/dω, for the cubic Hermite
-/// model of |1 + L|² between grid points; and exp(-jτω), from which the
-/// refinement reaches nearby frequencies without a sine or cosine.
+/// model of |1 + L|² between grid points; exp(-jτω), from which the
+/// refinement reaches nearby frequencies without a sine or cosine; and
+/// d²G/dω².
 pub struct FrequencyData {
     pub w: Vec<f64>,
     pub(crate) g: Vec<C>,
@@ -22,6 +23,8 @@ pub struct FrequencyData {
     im_i: Vec<f64>,
     pub(crate) dg: Vec<C>,
     pub(crate) delay_term: Vec<C>,
+    /// d²G/dω², for `peak::cover`'s bound between grid points.
+    pub(crate) d2g: Vec<C>,
 }
 
 impl FrequencyData {
@@ -33,6 +36,7 @@ impl FrequencyData {
             dg.push(dgw);
             delay_term.push(e);
         }
+        let d2g = w.iter().map(|&w| plant_derivatives(plant, w).2).collect();
         FrequencyData {
             w: w.to_vec(),
             // G/(jω) = (Im G - j Re G)/ω
@@ -41,6 +45,7 @@ impl FrequencyData {
             g,
             dg,
             delay_term,
+            d2g,
         }
     }
 
@@ -337,7 +342,7 @@ pub fn grid_minimum<L: Controllers>(fd: &FrequencyData, l: &L, m: &mut [f64], at
 }
 
 /// G(jω), dG/dω = j G'(s) at s = jω (with the exact delay) and exp(-jτω).
-fn plant_derivative(plant: &Plant, w: f64) -> (C, C, C) {
+pub(crate) fn plant_derivative(plant: &Plant, w: f64) -> (C, C, C) {
     let s = C::new(0.0, w);
     let (n, n1) = poly::eval_with_derivative(plant.num(), s);
     let (d, d1) = poly::eval_with_derivative(plant.den(), s);
@@ -346,6 +351,21 @@ fn plant_derivative(plant: &Plant, w: f64) -> (C, C, C) {
     let g = r * e;
     let dg = ((n1 - r * d1) / d - r * plant.delay()) * e;
     (g, C::new(0.0, 1.0) * dg, e)
+}
+
+/// G(jω), dG/dω and d²G/dω² (d/dω = j d/ds), with the exact delay.
+pub(crate) fn plant_derivatives(plant: &Plant, w: f64) -> (C, C, C) {
+    let s = C::new(0.0, w);
+    let tau = plant.delay();
+    let (n, n1, n2) = poly::eval_with_derivatives2(plant.num(), s);
+    let (d, d1, d2) = poly::eval_with_derivatives2(plant.den(), s);
+    let e = (-tau * s).exp();
+    let r = n / d;
+    let r1 = (n1 - r * d1) / d;
+    let r2 = (n2 - r1 * d1 * 2.0 - r * d2) / d;
+    let g1 = (r1 - r * tau) * e;
+    let g2 = (r2 - r1 * (2.0 * tau) + r * (tau * tau)) * e;
+    (r * e, C::new(0.0, 1.0) * g1, -g2)
 }
 
 #[cfg(test)]

@@ -317,6 +317,124 @@ pub fn limit_return_difference2(plant: &Plant, kp: f64) -> f64 {
     }
 }
 
+/// Largest turn τ·h of exp(-jωτ) over an interval that `cover` bounds as
+/// it is; a longer one is split (a coarse grid beside a delay).
+const TURN: f64 = 0.4;
+
+/// One end of an interval `cover` bounds: ω, F = 1 + L, F' and |F''|
+/// (derivatives in ω).
+#[derive(Clone, Copy)]
+struct End {
+    w: f64,
+    f: C,
+    df: C,
+    d2f: f64,
+}
+
+/// min |F + δ·D| over 0 <= δ <= span: the distance from 0 to a segment.
+fn segment_distance(f: C, d: C, span: f64) -> f64 {
+    let dd = d.norm_sqr();
+    let t = if dd > 0.0 {
+        (-(f.conj() * d).re / dd).clamp(0.0, span)
+    } else {
+        0.0
+    };
+    (f + d * t).norm_sqr().sqrt()
+}
+
+/// The peak (J, ω) found from the grid's minimum, made sure of: the grid's
+/// least |1 + L| may lie on a shallower dip than one it sampled high (a
+/// sharp dip on a ripple of exp(-jωτ): J = 50.12 for 61.18 at τ = 500,
+/// hostile finding). On [ω_a, ω_b] each half is bounded from its end:
+/// |F(ω_a + δ)| >= |F_a + δ·F'_a| - δ²·M/2, with M twice the larger |F''|
+/// of the two ends (the grid resolves the rational part, and intervals
+/// turning exp(-jωτ) by more than TURN are split first). Every interval
+/// whose bound lies below the peak's |1 + L| is searched by Brent, except
+/// those `refine_peak` searched from the grid minimum at index `k`.
+pub fn cover(
+    plant: &Plant,
+    fd: &FrequencyData,
+    (kp, ki): (f64, f64),
+    k: usize,
+    (j, w): (f64, f64),
+) -> (f64, f64) {
+    if !(j.is_finite() && j > 0.0) || fd.len() < 2 {
+        return (j, w);
+    }
+    let tau = plant.delay();
+    let end = |w: f64, g: C, dg: C, d2g: C| {
+        // C = kp + ki/(jω), C' = j·ki/ω², C'' = -2j·ki/ω³.
+        let c = C::new(kp, -ki / w);
+        let c1 = C::new(0.0, ki / (w * w));
+        let c2 = C::new(0.0, -2.0 * ki / (w * w * w));
+        End {
+            w,
+            f: C::new(1.0, 0.0) + c * g,
+            df: c1 * g + c * dg,
+            d2f: (c2 * g + c1 * dg * 2.0 + c * d2g).norm_sqr().sqrt(),
+        }
+    };
+    let at = |k: usize| end(fd.w[k], fd.g[k], fd.dg[k], fd.d2g[k]);
+    let exact = |w: f64| {
+        let (g, dg, d2g) = crate::criterion::plant_derivatives(plant, w);
+        end(w, g, dg, d2g)
+    };
+    let f = |x: f64| return_difference2(plant, kp, ki, x);
+    let mut best = (w, 1.0 / (j * j));
+    // refine_peak searched [ω_{k-1}, ω_{k+1}]: a local search, whole
+    // where the span turns little.
+    let n = fd.len();
+    let (lo, hi) = (fd.w[k.saturating_sub(1)], fd.w[(k + 1).min(n - 1)]);
+    let near = if tau * (hi - lo) <= TURN {
+        (lo, hi)
+    } else {
+        (f64::INFINITY, f64::NEG_INFINITY)
+    };
+    let mut stack = Vec::new();
+    let mut next = at(0);
+    for k in 0..n - 1 {
+        let a = next;
+        next = at(k + 1);
+        stack.push((a, next));
+        while let Some((a, b)) = stack.pop() {
+            if near.0 <= a.w && b.w <= near.1 {
+                continue;
+            }
+            let half = 0.5 * (b.w - a.w);
+            let m = 2.0 * a.d2f.max(b.d2f);
+            let bound = segment_distance(a.f, a.df, half).min(segment_distance(b.f, -b.df, half))
+                - 0.5 * m * half * half;
+            if bound > 0.0 && bound * bound >= best.1 {
+                continue;
+            }
+            let h = b.w - a.w;
+            if tau * h > TURN {
+                let pieces = (tau * h / TURN).ceil().min(64.0) as usize;
+                let mut left = a;
+                for i in 1..=pieces {
+                    let right = if i == pieces {
+                        b
+                    } else {
+                        exact(a.w + h * i as f64 / pieces as f64)
+                    };
+                    stack.push((left, right));
+                    left = right;
+                }
+                continue;
+            }
+            let (x, v) = brent_min(f, a.w, b.w, 1e-12);
+            if v < best.1 {
+                best = (x, v);
+            }
+        }
+    }
+    if best.1 < 1.0 / (j * j) {
+        (1.0 / best.1.sqrt(), best.0)
+    } else {
+        (j, w)
+    }
+}
+
 /// Controllers refined together by `refine_peaks`.
 const LANES: usize = 8;
 type Lanes = [f64; LANES];

@@ -2,7 +2,7 @@
 //! and rectangular grids, in tiles, in parallel above a threshold.
 use crate::criterion::{grid_minimum, Controllers, FrequencyData, Pairs, Row, RowCoeffs, TILE};
 use crate::error::{Error, Result};
-use crate::peak::refine_peaks;
+use crate::peak::{cover, refine_peaks};
 use crate::prepared::Prepared;
 use crate::raster::{self, fill_row, Boundaries, Interval};
 use crate::region::{DRegion, Membership};
@@ -67,15 +67,20 @@ struct Peaks<'a> {
     plant: &'a Prepared,
     fd: Arc<FrequencyData>,
     w1: f64,
+    /// Make sure of every peak beside a delay (`peak::cover`): pairs, where
+    /// the answers are reported one by one; a map's grid cells take the
+    /// grid's minimum (the cover costs tens of times the kernel).
+    cover: bool,
 }
 
 impl<'a> Peaks<'a> {
-    fn new(plant: &'a Prepared, w: &[f64], w1: f64) -> Result<Self> {
+    fn new(plant: &'a Prepared, w: &[f64], w1: f64, cover: bool) -> Result<Self> {
         check_frequencies(w, w1)?;
         Ok(Peaks {
             plant,
             fd: plant.frequency_data(w),
             w1,
+            cover: cover && plant.plant().has_delay(),
         })
     }
 }
@@ -119,8 +124,19 @@ impl Peaks<'_> {
                 (&picked.at, &picked.grid),
                 &mut picked.out,
             );
-            for (&i, &(v, w)) in picked.index.iter().zip(&picked.out) {
-                (j[i], w_peak[i]) = (v, w);
+            for (n, &i) in picked.index.iter().enumerate() {
+                (j[i], w_peak[i]) = if self.cover {
+                    let pair = (picked.kp[n], picked.ki[n]);
+                    cover(
+                        self.plant.plant(),
+                        &self.fd,
+                        pair,
+                        picked.at[n],
+                        picked.out[n],
+                    )
+                } else {
+                    picked.out[n]
+                };
             }
         }
     }
@@ -232,7 +248,7 @@ pub fn sweep(
     region: DRegion,
     with_abscissa: bool,
 ) -> Result<Sweep> {
-    let peaks = Peaks::new(plant, w, w1)?;
+    let peaks = Peaks::new(plant, w, w1, false)?;
     crate::check_finite(kp_axis, ki_axis)?;
     let admit = Membership::new(plant, region)?;
     let stab = Stability::new(plant)?;
@@ -315,7 +331,7 @@ pub fn sensitivity_peak(
     w: &[f64],
     w1: f64,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
-    let peaks = Peaks::new(plant, w, w1)?;
+    let peaks = Peaks::new(plant, w, w1, true)?;
     let stab = Stability::new(plant)?;
     let stable = stab.mask(plant, kp, ki)?;
     let (mut j, mut w_peak) = (vec![0.0; kp.len()], vec![0.0; kp.len()]);

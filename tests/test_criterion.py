@@ -163,6 +163,46 @@ def test_j_is_never_below_a_sample_of_its_own_grid():
             assert j >= _numpy_s(plant, kp, ki, w).max() * (1 - 1e-12)
 
 
+def _dense_j(plant, kp, ki, lo, hi, n=2_000_000):
+    """sup |S| on [lo, hi]: numpy on n log-spaced points, then bounded Brent
+    (scipy) between the neighbours of the best."""
+    from scipy.optimize import minimize_scalar
+
+    w = np.geomspace(lo, hi, n)
+    s = _numpy_s(plant, kp, ki, w)
+    k = int(np.argmax(s))
+    r = minimize_scalar(
+        lambda x: -_numpy_s(plant, kp, ki, [x])[0],
+        bounds=(w[max(k - 1, 0)], w[min(k + 1, n - 1)]),
+        method="bounded",
+        options={"xatol": 1e-15},
+    )
+    return max(s[k], -r.fun)
+
+
+@pytest.mark.parametrize(
+    "num, den, delay, kp, ki",
+    [
+        # The grid's least |1 + L| lay on a shallower dip than one it sampled
+        # high: J 50.12 for 61.18, and 1.34506 for 1.34692 (hostile finding).
+        ([5.942, 4.768], [1.0, 2.068, 0.3734], 500.0, 0.077069, 7.238e-7),
+        ([-3.177, 1.627], [1.0, 2.918, 2.101], 50.0, 0.22129, 5.454e-5),
+    ],
+)
+def test_a_dip_the_grid_samples_high_is_found(num, den, delay, kp, ki):
+    plant = hinfpi.Plant(num, den, delay)
+    w = hinfpi.frequency_grid(plant, kp, ki)
+    j, _ = hinfpi.sensitivity_peak(plant, kp, ki)
+    ref = _dense_j(plant, kp, ki, w[0], w[-1])
+    assert j == pytest.approx(ref, rel=1e-8)
+
+
+def test_a_coarse_grid_beside_a_delay_still_gives_the_sup():
+    plant = hinfpi.Plant.fopdt(1.0, 0.5, 5.0)
+    j, _ = hinfpi.sensitivity_peak(plant, 0.3, 0.05, w=[0.1, 0.4, 3.0])
+    assert j == pytest.approx(_dense_j(plant, 0.3, 0.05, 0.1, 3.0), rel=1e-8)
+
+
 def test_a_p_loop_peaks_at_zero_frequency():
     # (2s + 1)/(s + 1) under kp = 30: |S| = |s + 1|/|61 s + 31| falls from 1/31
     # at w = 0 to 1/61: the sup is the limit at 0, which a grid starting above
