@@ -10,7 +10,7 @@ use crate::roots::RootFinder;
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 
 /// Grids longer than this are not kept, so that a plant does not hold a
-/// one-off fine grid (56 bytes a frequency) for its lifetime.
+/// one-off fine grid (72 bytes a frequency) for its lifetime.
 const CACHED_GRID: usize = 1 << 16;
 
 pub struct Prepared {

@@ -44,9 +44,13 @@ def frequency_grid(
       lightly damped (ζ < 0.3) pole or zero, ``ω_n (1 ± 6ζ)``, so that sharp
       resonances are never stepped over.
 
-    The peak found on the grid is then refined by Brent's method on the
-    exact ``|1 + L(jω)|²``, so J does not depend on the grid's resolution
-    once the grid has found the right peak.
+    The peak found on the grid is then refined on the exact
+    ``|1 + L(jω)|²``, so J does not depend on the grid's resolution once the
+    grid has found the right peak. Beside a delay, :func:`sensitivity_peak`
+    also bounds ``|1 + L|`` between the grid's points and searches every
+    interval where a deeper dip could hide (a sharp dip on one turn of
+    ``e^{-jωτ}`` can be sampled above a shallower one); a :func:`sweep`
+    map's cells take the grid's peak, refined.
     """
     plant = check_plant(plant)
     w1 = check_w1(w1, plant)
