@@ -29,14 +29,14 @@ pub struct FrequencyData {
 
 impl FrequencyData {
     pub fn new(plant: &Plant, w: &[f64]) -> Self {
-        let (mut g, mut dg, mut delay_term) = (vec![], vec![], vec![]);
+        let (mut g, mut dg, mut d2g, mut delay_term) = (vec![], vec![], vec![], vec![]);
         for &w in w {
-            let (gw, dgw, e) = plant_derivative(plant, w);
+            let (gw, dgw, d2gw, e) = plant_derivatives(plant, w);
             g.push(gw);
             dg.push(dgw);
+            d2g.push(d2gw);
             delay_term.push(e);
         }
-        let d2g = w.iter().map(|&w| plant_derivatives(plant, w).2).collect();
         FrequencyData {
             w: w.to_vec(),
             // G/(jω) = (Im G - j Re G)/ω
@@ -341,20 +341,9 @@ pub fn grid_minimum<L: Controllers>(fd: &FrequencyData, l: &L, m: &mut [f64], at
     tile_body::<false, L>(fd, l, m, at)
 }
 
-/// G(jω), dG/dω = j G'(s) at s = jω (with the exact delay) and exp(-jτω).
-pub(crate) fn plant_derivative(plant: &Plant, w: f64) -> (C, C, C) {
-    let s = C::new(0.0, w);
-    let (n, n1) = poly::eval_with_derivative(plant.num(), s);
-    let (d, d1) = poly::eval_with_derivative(plant.den(), s);
-    let e = (-plant.delay() * s).exp();
-    let r = n / d;
-    let g = r * e;
-    let dg = ((n1 - r * d1) / d - r * plant.delay()) * e;
-    (g, C::new(0.0, 1.0) * dg, e)
-}
-
-/// G(jω), dG/dω and d²G/dω² (d/dω = j d/ds), with the exact delay.
-pub(crate) fn plant_derivatives(plant: &Plant, w: f64) -> (C, C, C) {
+/// G(jω), dG/dω and d²G/dω² (d/dω = j d/ds), with the exact delay, and
+/// exp(-jτω).
+pub(crate) fn plant_derivatives(plant: &Plant, w: f64) -> (C, C, C, C) {
     let s = C::new(0.0, w);
     let tau = plant.delay();
     let (n, n1, n2) = poly::eval_with_derivatives2(plant.num(), s);
@@ -365,7 +354,7 @@ pub(crate) fn plant_derivatives(plant: &Plant, w: f64) -> (C, C, C) {
     let r2 = (n2 - r1 * d1 * 2.0 - r * d2) / d;
     let g1 = (r1 - r * tau) * e;
     let g2 = (r2 - r1 * (2.0 * tau) + r * (tau * tau)) * e;
-    (r * e, C::new(0.0, 1.0) * g1, -g2)
+    (r * e, C::new(0.0, 1.0) * g1, -g2, e)
 }
 
 #[cfg(test)]

@@ -376,7 +376,7 @@ pub fn cover(
     };
     let at = |k: usize| end(fd.w[k], fd.g[k], fd.dg[k], fd.d2g[k]);
     let exact = |w: f64| {
-        let (g, dg, d2g) = crate::criterion::plant_derivatives(plant, w);
+        let (g, dg, d2g, _) = crate::criterion::plant_derivatives(plant, w);
         end(w, g, dg, d2g)
     };
     let f = |x: f64| return_difference2(plant, kp, ki, x);
