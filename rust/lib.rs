@@ -8,6 +8,7 @@ pub mod error;
 pub mod peak;
 pub mod plant;
 pub mod poly;
+pub mod pool;
 pub mod prepared;
 pub mod raster;
 pub mod region;
@@ -41,6 +42,12 @@ pub(crate) fn min_len(items: usize) -> usize {
     } else {
         1
     }
+}
+
+/// `f()`, a parallel loop over `items` (split as `min_len` says), in the
+/// core's fork-safe pool (`pool`) above the threshold.
+pub(crate) fn parallel<R: Send>(items: usize, f: impl FnOnce() -> R + Send) -> R {
+    pool::run(items >= PARALLEL_THRESHOLD, f)
 }
 
 pub(crate) fn check_finite(kp: &[f64], ki: &[f64]) -> Result<()> {
@@ -82,15 +89,17 @@ where
     F: Fn(usize, &mut Workspace) -> T + Sync,
 {
     let mut out = vec![T::default(); len];
-    out.par_chunks_mut(CHUNK)
-        .enumerate()
-        .with_min_len(min_len(len))
-        .for_each(|(c, o)| {
-            let mut ws = Workspace::default();
-            for (k, o) in o.iter_mut().enumerate() {
-                *o = f(c * CHUNK + k, &mut ws);
-            }
-        });
+    parallel(len, || {
+        out.par_chunks_mut(CHUNK)
+            .enumerate()
+            .with_min_len(min_len(len))
+            .for_each(|(c, o)| {
+                let mut ws = Workspace::default();
+                for (k, o) in o.iter_mut().enumerate() {
+                    *o = f(c * CHUNK + k, &mut ws);
+                }
+            })
+    });
     out
 }
 

@@ -270,55 +270,59 @@ pub fn sweep(
     } else {
         None
     };
-    out.j
-        .par_chunks_mut(nx)
-        .zip(out.w_peak.par_chunks_mut(nx))
-        .zip(out.admissible.par_chunks_mut(nx))
-        .enumerate()
-        .with_min_len(crate::min_len(nx * ny))
-        .for_each(|(r, ((j, wp), ad))| {
-            let mut ws = Workspace::default();
-            let ki = ki_axis[r];
-            fill_row(
-                kp_axis,
-                row_of(&admit_rows, r),
-                |x| admit.contains(x, ki, &mut ws),
-                ad,
-            );
-            let mut stable = ad.to_vec();
-            // ki = 0 is a P controller, judged on its own loop.
-            if separate || ki == 0.0 {
-                let cross = if ki == 0.0 {
-                    None
-                } else {
-                    row_of(&stab_rows, r)
-                };
-                let mut holds = vec![false; nx];
-                let count = |x: f64| stab.holds(x, ki, f64::NAN, &mut ws);
-                fill_row(kp_axis, cross, count, &mut holds);
-                for (s, h) in stable.iter_mut().zip(holds) {
-                    *s |= h;
-                }
-            }
-            let coeffs = RowCoeffs::new(&peaks.fd, ki);
-            let tile = |s: usize, e: usize| Row {
-                kp: &kp_axis[s..e],
-                coeffs: &coeffs,
-            };
-            peaks.compute(kp_axis, |_| ki, tile, &stable, j, wp);
-        });
-    if with_abscissa {
-        let f = admit.finder();
-        out.abscissa
+    crate::parallel(nx * ny, || {
+        out.j
             .par_chunks_mut(nx)
+            .zip(out.w_peak.par_chunks_mut(nx))
+            .zip(out.admissible.par_chunks_mut(nx))
             .enumerate()
             .with_min_len(crate::min_len(nx * ny))
-            .for_each(|(r, a)| {
+            .for_each(|(r, ((j, wp), ad))| {
                 let mut ws = Workspace::default();
-                for (a, &x) in a.iter_mut().zip(kp_axis) {
-                    *a = f.abscissa(x, ki_axis[r], &mut ws, true);
+                let ki = ki_axis[r];
+                fill_row(
+                    kp_axis,
+                    row_of(&admit_rows, r),
+                    |x| admit.contains(x, ki, &mut ws),
+                    ad,
+                );
+                let mut stable = ad.to_vec();
+                // ki = 0 is a P controller, judged on its own loop.
+                if separate || ki == 0.0 {
+                    let cross = if ki == 0.0 {
+                        None
+                    } else {
+                        row_of(&stab_rows, r)
+                    };
+                    let mut holds = vec![false; nx];
+                    let count = |x: f64| stab.holds(x, ki, f64::NAN, &mut ws);
+                    fill_row(kp_axis, cross, count, &mut holds);
+                    for (s, h) in stable.iter_mut().zip(holds) {
+                        *s |= h;
+                    }
                 }
-            });
+                let coeffs = RowCoeffs::new(&peaks.fd, ki);
+                let tile = |s: usize, e: usize| Row {
+                    kp: &kp_axis[s..e],
+                    coeffs: &coeffs,
+                };
+                peaks.compute(kp_axis, |_| ki, tile, &stable, j, wp);
+            })
+    });
+    if with_abscissa {
+        let f = admit.finder();
+        crate::parallel(nx * ny, || {
+            out.abscissa
+                .par_chunks_mut(nx)
+                .enumerate()
+                .with_min_len(crate::min_len(nx * ny))
+                .for_each(|(r, a)| {
+                    let mut ws = Workspace::default();
+                    for (a, &x) in a.iter_mut().zip(kp_axis) {
+                        *a = f.abscissa(x, ki_axis[r], &mut ws, true);
+                    }
+                })
+        });
     }
     Ok(out)
 }
@@ -336,17 +340,19 @@ pub fn sensitivity_peak(
     let stable = stab.mask(plant, kp, ki)?;
     let (mut j, mut w_peak) = (vec![0.0; kp.len()], vec![0.0; kp.len()]);
     let n = TILE * 4;
-    j.par_chunks_mut(n)
-        .zip(w_peak.par_chunks_mut(n))
-        .zip(kp.par_chunks(n).zip(ki.par_chunks(n)))
-        .zip(stable.par_chunks(n))
-        .with_min_len(crate::min_len(kp.len()))
-        .for_each(|(((j, wp), (p, i)), s)| {
-            let tile = |a: usize, b: usize| Pairs {
-                kp: &p[a..b],
-                ki: &i[a..b],
-            };
-            peaks.compute(p, |n| i[n], tile, s, j, wp)
-        });
+    crate::parallel(kp.len(), || {
+        j.par_chunks_mut(n)
+            .zip(w_peak.par_chunks_mut(n))
+            .zip(kp.par_chunks(n).zip(ki.par_chunks(n)))
+            .zip(stable.par_chunks(n))
+            .with_min_len(crate::min_len(kp.len()))
+            .for_each(|(((j, wp), (p, i)), s)| {
+                let tile = |a: usize, b: usize| Pairs {
+                    kp: &p[a..b],
+                    ki: &i[a..b],
+                };
+                peaks.compute(p, |n| i[n], tile, s, j, wp)
+            })
+    });
     Ok((j, w_peak))
 }

@@ -1919,32 +1919,33 @@ fn simulate(
         jobs.push(job);
         rest = tail;
     }
-    let done: Vec<Vec<(usize, Metrics)>> = jobs
-        .par_iter()
-        .with_min_len(if work.len() < 16 { usize::MAX } else { 1 })
-        .map_init(Buffers::default, |bufs, job| {
-            fn group<const L: usize>(
-                job: &[(usize, f64, usize)],
-                kp: &[f64],
-                ki: &[f64],
-            ) -> Group<L> {
-                Group {
-                    kp: std::array::from_fn(|l| kp[job[l].0]),
-                    ki: std::array::from_fn(|l| ki[job[l].0]),
-                    h: job[0].1,
-                    steps: std::array::from_fn(|l| job[l].2),
+    let done: Vec<Vec<(usize, Metrics)>> = crate::pool::run(work.len() >= 16, || {
+        jobs.par_iter()
+            .with_min_len(if work.len() < 16 { usize::MAX } else { 1 })
+            .map_init(Buffers::default, |bufs, job| {
+                fn group<const L: usize>(
+                    job: &[(usize, f64, usize)],
+                    kp: &[f64],
+                    ki: &[f64],
+                ) -> Group<L> {
+                    Group {
+                        kp: std::array::from_fn(|l| kp[job[l].0]),
+                        ki: std::array::from_fn(|l| ki[job[l].0]),
+                        h: job[0].1,
+                        steps: std::array::from_fn(|l| job[l].2),
+                    }
                 }
-            }
-            let metrics: Vec<Metrics> = if job.len() == LANES {
-                let g = group::<LANES>(job, kp, ki);
-                sim.measure(g, &mut bufs.sim, &mut bufs.four).to_vec()
-            } else {
-                let g = group::<1>(job, kp, ki);
-                sim.measure(g, &mut bufs.sim, &mut bufs.one).to_vec()
-            };
-            job.iter().map(|w| w.0).zip(metrics).collect()
-        })
-        .collect();
+                let metrics: Vec<Metrics> = if job.len() == LANES {
+                    let g = group::<LANES>(job, kp, ki);
+                    sim.measure(g, &mut bufs.sim, &mut bufs.four).to_vec()
+                } else {
+                    let g = group::<1>(job, kp, ki);
+                    sim.measure(g, &mut bufs.sim, &mut bufs.one).to_vec()
+                };
+                job.iter().map(|w| w.0).zip(metrics).collect()
+            })
+            .collect()
+    });
     done.into_iter().flatten().collect()
 }
 

@@ -374,14 +374,14 @@ def test_bad_families_are_named(build, exc, word):
         build()
 
 
-def test_a_forking_pool_is_refused_and_a_binary_file_named(tmp_path):
+def test_a_forking_pool_designs_as_here_and_a_binary_file_is_named(tmp_path):
     from hinfpi.batch import design_many, read_plants
 
-    with (
-        ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool,
-        pytest.raises(ArgumentError, match="spawn"),
-    ):
-        design_many([CSTR], executor=pool)
+    # This process has run the core's threads: the forked worker makes its own.
+    here = design_many([CSTR], settling_time=90.0, optimum=False)
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+        there = design_many([CSTR], settling_time=90.0, optimum=False, executor=pool)
+    assert [c.to_json() for c in there] == [c.to_json() for c in here]
     junk = tmp_path / "b.csv"
     junk.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(ArgumentError, match="UTF-8"):

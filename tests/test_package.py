@@ -80,3 +80,32 @@ def test_version_is_written_once_in_cargo_and_reaches_the_metadata():
     # What a package index shows: licence file, links, classifiers, keywords.
     assert (root / project["license-files"][0]).is_file()
     assert project["urls"] and project["classifiers"] and project["keywords"]
+
+
+def _parallel_work(_: object) -> tuple[float, float, int]:
+    """Work large enough for the core's threads: a sweep, a time sweep and a
+    membership array on the CSTR."""
+    import numpy as np
+
+    p = hinfpi.examples.cstr()
+    kp, ki = np.linspace(0.5, 3.0, 80), np.linspace(0.01, 0.2, 80)
+    s = hinfpi.sweep(p, kp, ki)
+    t = hinfpi.time_sweep(p, kp[::2], ki[::2])
+    c = hinfpi.contains(p, *np.meshgrid(kp, ki))
+    settled = np.where(t.stable, t.settling_time, 0.0)
+    return float(np.min(np.where(s.admissible, s.J, np.inf))), float(settled.sum()), int(c.sum())
+
+
+def test_a_forked_child_computes_after_its_parent_did():
+    # multiprocessing forks by default on Linux before Python 3.14: a child
+    # of a process that had used the core's threads waited for them forever.
+    import multiprocessing
+
+    import pytest
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    here = _parallel_work(None)
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        there = pool.map_async(_parallel_work, [0, 1]).get(timeout=120)
+    assert there == [here, here]

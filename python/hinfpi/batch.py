@@ -37,10 +37,10 @@ def design_many(
         A :class:`~hinfpi.Family` is one design (one controller for all its
         members), and travels to the executor whole.
     executor : concurrent.futures.Executor, optional
-        Where to run the designs: a ``ProcessPoolExecutor`` (prefer the
-        "spawn" or "forkserver" start method: the Rust core's thread pool
-        does not survive a fork), a ``ThreadPoolExecutor`` (the core releases
-        the interpreter), or a Dask client's ``get_executor()``. None runs
+        Where to run the designs: a ``ProcessPoolExecutor`` (by any start
+        method: a forked worker makes its own core thread pool), a
+        ``ThreadPoolExecutor`` (the core releases the interpreter), or a Dask
+        client's ``get_executor()``. None runs
         them here, one after the other.
     **kwargs
         Passed to :func:`hinfpi.catalogue` (settling_time, sigma, zeta, n, w1,

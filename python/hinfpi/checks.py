@@ -29,15 +29,9 @@ def check_plant(plant: Any) -> Plant:
 
 
 def check_executor(executor: Any) -> Executor | None:
-    """An executor to run work on, or None; a process pool must not fork."""
-    context = getattr(executor, "_mp_context", None)
-    if context is not None and context.get_start_method() == "fork":
-        # A forked worker inherits the parent's native thread pool in
-        # whatever state it was (a lock held by a thread that is not copied).
-        raise ArgumentError(
-            "executor: a process pool must start its workers by 'spawn' (or 'forkserver'), "
-            "not 'fork': ProcessPoolExecutor(mp_context=multiprocessing.get_context('spawn'))"
-        )
+    """An executor to run work on, or None. A process pool may start its
+    workers by any method: a forked worker makes its own native thread pool
+    (see ``rust/pool.rs``)."""
     if executor is not None and not isinstance(executor, Executor):
         raise ArgumentTypeError(
             f"executor: must be a concurrent.futures.Executor, got {type(executor).__name__}"
