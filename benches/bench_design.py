@@ -3,7 +3,7 @@
     hinfpi design --example cstr --settling-time 90 --out DIR
 
 in a fresh interpreter each run (imports included), then the in-process
-breakdown of one run: import, catalogue and report. The command's CPU time
+breakdown of one run: import, the drawing workers, catalogue and report. The command's CPU time
 (user + system) is given beside the wall time: on a machine shared with
 other work it moves less than the wall time does.
 
@@ -22,23 +22,24 @@ import time
 
 ARGS = ["design", "--example", "cstr", "--settling-time", "90"]
 
-#: One run in process, timing its parts (the CLI's own steps, by the public API:
-#: a worker spawned first gets ready while the catalogue is computed, then
-#: shares the figures).
+#: One run in process, timing its parts (the CLI's own steps: the drawing
+#: workers it forks, the catalogue, then the report, whose figures the
+#: workers draw).
 BREAKDOWN = """
-import time, sys, multiprocessing
-from concurrent.futures import ProcessPoolExecutor
+import time, sys
 t0 = time.perf_counter()
 import hinfpi
-from hinfpi.report import prepare, write_report
+from hinfpi.cli import _drawing_workers
+from hinfpi.report import write_report
 t1 = time.perf_counter()
-with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-    pool.submit(prepare)
-    cat = hinfpi.catalogue(hinfpi.examples.cstr(), settling_time=90)
+with _drawing_workers() as pool:
     t2 = time.perf_counter()
-    write_report(cat, sys.argv[1], executor=pool)
+    cat = hinfpi.catalogue(hinfpi.examples.cstr(), settling_time=90)
     t3 = time.perf_counter()
-print(f"{(t1 - t0) * 1e3:.0f} {(t2 - t1) * 1e3:.0f} {(t3 - t2) * 1e3:.0f}")
+    write_report(cat, sys.argv[1], executor=pool)
+    t4 = time.perf_counter()
+ms = [(b - a) * 1e3 for a, b in ((t0, t1), (t1, t2), (t2, t3), (t3, t4))]
+print(" ".join(f"{m:.0f}" for m in ms))
 """
 
 
@@ -65,8 +66,11 @@ def main() -> None:
         r = subprocess.run(
             [sys.executable, "-c", BREAKDOWN, out], check=True, capture_output=True, text=True
         )
-    imp, cat, rep = r.stdout.split()
-    print(f"in process: import {imp} ms, catalogue {cat} ms, write_report {rep} ms")
+    imp, worker, cat, rep = r.stdout.split()
+    print(
+        f"in process: import {imp} ms, drawing workers {worker} ms, catalogue {cat} ms, "
+        f"write_report {rep} ms"
+    )
 
 
 if __name__ == "__main__":

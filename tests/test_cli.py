@@ -70,7 +70,7 @@ def test_design_writes_every_file(report):
 
 
 def test_figures_shared_with_a_worker_are_the_ones_drawn_here(report, tmp_path):
-    # The command draws half the figures in a spawned worker; written here
+    # The command draws the figures in forked workers; written here
     # alone, every PNG and the tables are the same bytes (SVGs carry
     # matplotlib's random ids and the date).
     from hinfpi.report import write_report
@@ -411,3 +411,18 @@ def test_report_in_a_real_browser(report):
         assert seen["scroll"] <= seen["width"], (width, seen["scroll"])
         assert seen["rows"] == 7  # C1…C6 and opt
         assert "Recommended" in seen["rec"] and "Kc" in seen["rec"]
+
+
+def test_design_draws_in_forked_workers_and_never_imports_matplotlib_here(tmp_path):
+    # The design's time: this process computes the catalogue while forked
+    # workers get ready to draw, then draw every figure.
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one core: the figures are drawn here")
+    script = (
+        "import sys; from hinfpi.cli import main\n"
+        f"code = main(['design', '--example', 'cstr', '--n', '2', '--out', {str(tmp_path)!r}])\n"
+        "print(code, 'matplotlib' in sys.modules)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert r.stdout.split()[-2:] == ["0", "False"]
+    assert (tmp_path / "bode.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

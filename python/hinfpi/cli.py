@@ -16,7 +16,7 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from . import examples
 from .catalogue import MAX_CANDIDATES, catalogue
@@ -395,13 +395,45 @@ def _n(parser: argparse.ArgumentParser, n: int) -> None:
         parser.error(f"--n: must be an integer in [1, {MAX_CANDIDATES}], got {n}")
 
 
-def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+def _ready_to_draw() -> None:
+    """A drawing worker's start: :func:`~hinfpi.report.prepare`, then no
+    final collection at exit (see :func:`run`)."""
+    from .report import prepare
+
+    prepare()
+    gc.freeze()
+
+
+def _drawing_workers() -> contextlib.AbstractContextManager[Any]:
+    """Processes that draw the report's figures, one per core (up to the
+    figures' share of two each), or a null context on one core, where
+    this process draws them all.
+
+    Forked, they start with what this process has loaded (numpy, hinfpi)
+    and get ready to draw (matplotlib, fonts) while the catalogue is
+    computed here; spawned ones paid 0.3 s more each for a fresh
+    interpreter and its imports. This process then never imports
+    matplotlib. The core's threads are not copied: each worker makes its
+    own (see ``rust/pool.rs``)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    if (cores or 1) < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return contextlib.nullcontext()
+    pool = ProcessPoolExecutor(
+        min(cores or 2, 3),
+        mp_context=multiprocessing.get_context("fork"),
+        initializer=_ready_to_draw,
+    )
+    pool.submit(os.getpid)  # forks them now
+    return pool
+
+
+def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .report import prepare, write_report
+    from .report import write_report
 
     _n(parser, args.n)
     if args.overshoot is not None and not args.overshoot >= 0:
@@ -419,20 +451,7 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             bars.append(tqdm(total=total, desc="candidates", file=sys.stderr, leave=False))
         bars[0].update(done - bars[0].n)
 
-    # The catalogue keeps about one core busy: a worker on another one gets
-    # ready to draw meanwhile (0.7 s: starting, importing hinfpi and
-    # matplotlib), then shares the report's figures with this process, which
-    # halves their 1.5 s (spawned: the core's threads do not survive a fork).
-    # On one core it would only add its start.
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    worker = (
-        ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-        if (cores or 1) > 1
-        else contextlib.nullcontext()
-    )
-    with worker as pool:
-        if pool is not None:
-            pool.submit(prepare)
+    with _drawing_workers() as pool:
         cat = catalogue(
             plant,
             settling_time=args.settling_time,
@@ -448,8 +467,6 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             bar.close()
         unit = args.time_unit
         files = write_report(cat, out, unit, fit=fit, executor=pool)
-        if pool is not None:
-            pool.submit(gc.freeze)  # the worker too exits without a final collection (see run)
     if fit is not None:
         _print_fit(fit, args.step_data)
     print(f"{'family' if cat.family else 'plant':<8}{plant}")

@@ -10,7 +10,7 @@ import io
 import math
 import re
 import threading
-from concurrent.futures import Executor, Future
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -130,15 +130,15 @@ def _draw(cat: Catalogue, name: str, out: Path) -> None:
 
 def prepare() -> None:
     """Get this process ready to draw figures: import matplotlib (0.3 s) and
-    scipy.optimize (0.35 s: the map's region finds the largest decay with
-    it), and draw one small figure to PNG and SVG with mathematical text,
-    which loads the fonts and builds the mathtext parser (about 0.1 s the
-    first figure would pay otherwise).
+    draw one small figure to PNG and SVG with mathematical text, which loads
+    the fonts and builds the mathtext parser (about 0.1 s the first figure
+    would pay otherwise). The report's figures draw from the catalogue
+    alone: nothing here imports scipy.optimize (0.35 s of the other core
+    while the catalogue is computed).
 
     A worker that will draw the report's figures runs it while the catalogue
     is computed elsewhere (the command line does)."""
     import matplotlib.pyplot as plt
-    import scipy.optimize  # noqa: F401
 
     fig, ax = plt.subplots(figsize=(1, 1))
     ax.set_xlabel(r"$k_p$")
@@ -152,13 +152,18 @@ def _figures(
 ) -> dict[str, Path]:
     """Draw the figures `names` (costliest first) and the `fit`'s, if any.
 
-    The executor takes figures from the front one at a time, so that none
-    waits in its queue; this process, which draws the fit first and may have
-    matplotlib to import yet, takes them from the back, until they meet.
-    Returns :func:`write_fit`'s files."""
+    A process pool of several workers draws every figure, as many at once
+    as it has workers, while this process draws only the fit (it need not
+    import matplotlib otherwise). Any other executor takes figures from the
+    front one at a time, so that none waits in its queue; this process,
+    which draws the fit first and may have matplotlib to import yet, takes
+    them from the back, until they meet. Returns :func:`write_fit`'s files."""
     left = collections.deque(names)
     lock = threading.Lock()
     tasks: list[Future[None]] = []
+    if isinstance(executor, ProcessPoolExecutor) and executor._max_workers > 1:
+        tasks = [executor.submit(_draw, cat, name, out) for name in names]
+        left.clear()
 
     def feed(_: object = None) -> None:
         # Called here first, then by whichever thread completes the last task.
@@ -418,10 +423,10 @@ def write_report(
         written too, and the page opens with the fit.
     executor : concurrent.futures.Executor, optional
         Draws figures one at a time beside this process, which takes every
-        figure the executor has not started: a ``ProcessPoolExecutor`` (by
-        "spawn" or "forkserver") whose workers can write into `out`, best
-        made early and given :func:`prepare` (the command line makes it
-        before computing the catalogue). Each task carries the pickled
+        figure the executor has not started: a ``ProcessPoolExecutor`` whose
+        workers can write into `out`, best made early and ready to draw (the
+        command line runs :func:`prepare` and forks its worker before
+        computing the catalogue). Each task carries the pickled
         catalogue. Drawing holds the interpreter: threads do not help. None
         draws every figure here.
 
