@@ -5,6 +5,7 @@ import pytest
 import hinfpi
 from hinfpi import _native
 from hinfpi.errors import ArgumentError
+from hinfpi.timesweep import measure_pairs
 
 from conftest import DELAYED, RATIONAL
 
@@ -85,6 +86,24 @@ def test_measured_settling_time_matches_reference_measurement(kp, ki):
     yd = control.step_response(loop_d, t).outputs
     assert d.peak == pytest.approx(np.abs(yd).max(), rel=1e-4)
     assert d.iae == pytest.approx(np.trapezoid(np.abs(yd), t), rel=1e-4)
+
+
+@pytest.mark.parametrize("kp,ki", [(0.5, 0.06), (0.1, 0.26)])
+def test_a_last_peak_between_samples_is_measured(kp, ki):
+    # A lightly damped loop whose last excursion out of the band peaks
+    # between the internal grid's samples: measured on the samples, the
+    # settling times were 211.55 and 408.91 (1.2 % and 0.7 % early).
+    # Reference: python-control on a Pade(12) model, sampled every 4 ms.
+    plant = hinfpi.Plant([1.0], [1.0, 0.3, 1.0], 0.5)
+    r = hinfpi.step_response(plant, kp, ki)
+    t = np.arange(0.0, r.t[-1], 4e-3)
+    loop = control.feedback(control.tf([kp, ki], [1, 0]) * _pade_plant(plant, 12), 1)
+    y = control.step_response(loop, t).outputs
+    assert r.settling_time == pytest.approx(_measure_settling(t, y), rel=2e-6)
+    assert r.overshoot == pytest.approx((y.max() - 1) * 100, rel=1e-5)
+    # time_sweep and step_response measure alike.
+    m = measure_pairs(plant, [kp], [ki], t=float(r.t[-1]))
+    assert r.settling_time == m["settling_time"][0]
 
 
 def test_default_horizon_lets_the_loop_settle():

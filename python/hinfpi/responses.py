@@ -18,6 +18,7 @@ from .errors import ArgumentError
 from .family import Family
 from .plant import Plant
 from .roots import abscissa
+from .timesweep import measure_pairs
 
 __all__ = ["StepResponse", "step_response", "worst_reference"]
 
@@ -181,6 +182,51 @@ def _grid(plant: Plant, horizon: float) -> tuple[float, int]:
     return h, math.ceil(horizon / h - 1e-9)
 
 
+#: The metrics of the other input.
+_NOT_MEASURED = (math.nan, math.nan, math.nan)
+
+
+def _measured(
+    plant: Plant, kp: float, ki: float, horizon: float, band: float
+) -> dict[str, float] | None:
+    """:func:`~hinfpi.time_sweep`'s measures of a stable loop over `horizon`:
+    peaks and exits found between the steps, on their quintics (a last peak
+    out of the band between two samples in it, missed on the samples, put
+    a settling time 1.2 % early). None for a loop it does not measure
+    (unstable), or whose steps it cannot take (see ``time_sweep``)."""
+    try:
+        m = measure_pairs(plant, [kp], [ki], t=horizon, band=band)
+    except ArgumentError:
+        return None
+    return {k: float(v[0]) for k, v in m.items()} if m["stable"][0] else None
+
+
+def _sampled(
+    plant: Plant,
+    kp: float,
+    ki: float,
+    input: Literal["reference", "load"],
+    band: float,
+    tt: NDArray,
+    y: NDArray,
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The measures of (tt, y) on its samples: (settling time, overshoot,
+    rise time) and (IAE, peak, recovery time), NaN where not the input's."""
+    final = final_value(plant, kp, ki, input)
+    if input == "reference":
+        if final != 0 and math.isfinite(final):
+            rel = y / final
+            ts = _last_exit(tt, rel - 1.0, band)
+            over = max(0.0, float(rel.max()) - 1.0) * 100.0
+            rise = _crossing(tt, rel, 0.9) - _crossing(tt, rel, 0.1)
+            return (ts, over, rise), _NOT_MEASURED
+        return (math.inf, math.nan, math.nan), _NOT_MEASURED
+    peak = float(np.max(np.abs(y)))
+    iae = float(np.trapezoid(np.abs(y), tt)) if final == 0 else math.inf
+    recovery = _last_exit(tt, y - final, band * peak) if math.isfinite(final) else math.inf
+    return _NOT_MEASURED, (iae, peak, recovery)
+
+
 def step_response(
     plant: Plant | Family,
     kp: float | PI,
@@ -213,8 +259,12 @@ def step_response(
     ``ki = 0`` is a P controller. The delay is simulated exactly, on an
     internal grid whose step divides it (RK4 with Hermite interpolation of
     the delayed input, fourth order; the delay-free loop is discretised
-    exactly). The metrics are measured on that grid; y and u at ``t`` are
-    the solution at those times, to the same accuracy, not interpolated.
+    exactly); y and u at ``t`` are the solution at those times, to the same
+    accuracy, not interpolated. The metrics of a stable loop are
+    :func:`~hinfpi.time_sweep`'s over the same horizon (sixth order, peaks
+    and exits found between steps), so the two agree; those of an unstable
+    loop, or of one whose steps time_sweep cannot take, are measured on the
+    internal grid.
     """
     if isinstance(plant, Family):
         return tuple(step_response(p, kp, ki, t, input=input, band=band) for p in plant)
@@ -246,23 +296,15 @@ def step_response(
     tt, y, u, y_at, u_at = plant._core.step_response(
         (kp, ki), input == "load", h, steps, np.ascontiguousarray(times)
     )
-    final = final_value(plant, kp, ki, input)
-    if input == "reference":
-        if final != 0 and math.isfinite(final):
-            rel = y / final
-            ts = _last_exit(tt, rel - 1.0, band)
-            over = max(0.0, float(rel.max()) - 1.0) * 100.0
-            rise = _crossing(tt, rel, 0.9) - _crossing(tt, rel, 0.1)
-        else:
-            ts, over, rise = math.inf, math.nan, math.nan
-        load = (math.nan, math.nan, math.nan)
-        ref = (ts, over, rise)
+    measured = _measured(plant, kp, ki, horizon, band)
+    if measured is None:
+        ref, load = _sampled(plant, kp, ki, input, band, tt, y)
+    elif input == "reference":
+        ref = tuple(measured[k] for k in ("settling_time", "overshoot", "rise_time"))
+        load = _NOT_MEASURED
     else:
-        peak = float(np.max(np.abs(y)))
-        iae = float(np.trapezoid(np.abs(y), tt)) if final == 0 else math.inf
-        recovery = _last_exit(tt, y - final, band * peak) if math.isfinite(final) else math.inf
-        load = (iae, peak, recovery)
-        ref = (math.nan, math.nan, math.nan)
+        ref = _NOT_MEASURED
+        load = tuple(measured[k] for k in ("load_iae", "load_peak", "load_recovery_time"))
     if t is not None:
         tt, y, u = times, y_at, u_at
     for a in (tt, y, u):
