@@ -43,6 +43,50 @@ def test_ms_matches_slycot_hamiltonian_norm(plant, controllers):
         assert wp[k] == pytest.approx(w_ref, rel=1e-4)
 
 
+def _dense_ms(plant, kp, ki):
+    """Independent: |S| on 400k log-spaced frequencies, its largest sample
+    refined by scipy's bounded Brent between its neighbours."""
+    from scipy.optimize import minimize_scalar
+
+    w = np.geomspace(1e-7, 1e4, 400_000)
+
+    def s(x):
+        return np.abs(1 / (1 + (kp + ki / (1j * x)) * plant.freqresp(x)))
+
+    k = int(np.argmax(s(w)))
+    lo, hi = w[max(k - 1, 0)], w[min(k + 1, len(w) - 1)]
+    res = minimize_scalar(
+        lambda x: -s(np.array([x]))[0],
+        bounds=(lo, hi),
+        method="bounded",
+        options={"xatol": 1e-12 * hi},
+    )
+    return max(-res.fun, s(w[k : k + 1])[0])
+
+
+def test_detuned_loops_peak_in_the_tail():
+    # Tiny gains: |L| < 1e-3 wherever its phase passes -180°, where |S|
+    # peaks just above 1. The grid ended where |L| fell below 1e-3, and J
+    # was 1.0 for slycot's 1.000158797 (kp = 5e-4, ki = 1e-4). (slycot at
+    # tol=1e-12 fails on some of these, 1.000000000001 for 1.00053213178:
+    # a dense evaluation is the reference, slycot's default tolerance the
+    # second.)
+    rng = np.random.default_rng(7)
+    plants = [hinfpi.Plant([1.0], np.poly([-1.0, -1.0, -1.0])), LOOPS[3][0], LOOPS[1][0]]
+    for plant in plants:
+        kp = 10.0 ** rng.uniform(-5, -2, 8) * rng.choice([0.0, 1.0], 8)
+        ki = 10.0 ** rng.uniform(-6, -3, 8)
+        j, _ = hinfpi.sensitivity_peak(plant, kp, ki)
+        sw = hinfpi.sweep(plant, np.unique(kp), np.unique(ki))
+        for k in range(len(kp)):
+            ref = _dense_ms(plant, kp[k], ki[k])
+            assert j[k] == pytest.approx(ref, rel=1e-10), (plant, kp[k], ki[k])
+            loop = control.tf([kp[k], ki[k]], [1, 0]) * plant.to_control()
+            assert j[k] == pytest.approx(control.linfnorm(control.feedback(1, loop))[0], rel=1e-7)
+        r, c = np.searchsorted(sw.ki, ki[0]), np.searchsorted(sw.kp, kp[0])
+        assert sw.J[r, c] == pytest.approx(j[0], rel=1e-10)
+
+
 def test_sharp_peak_is_found():
     # Almost unstable: the stability edge in ki found by bisection on numpy roots, then a
     # controller just inside it has Ms in the hundreds and a very narrow peak.

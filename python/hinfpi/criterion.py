@@ -17,9 +17,16 @@ from .plant import Plant, plant_frequencies
 
 __all__ = ["sensitivity_peak", "frequency_grid", "FamilyPeak"]
 
-#: |L| below which the tail of the band is left out of the default grid:
-#: there |S| lies within 0.1 % of 1.
+#: |L| below which the default grid thins out to its tail: there |S| lies
+#: within 0.1 % of 1.
 TAIL_GAIN = 1e-3
+
+#: |L| where the default grid's tail ends without a delay: |S| within 1e-9
+#: of 1 beyond it.
+TAIL_END = 1e-9
+
+#: Points per decade of the tail.
+TAIL_DENSITY = 16
 
 
 #: Most points of the log-spaced part of the default frequency grid.
@@ -37,7 +44,11 @@ def frequency_grid(
     * To ``w_hi`` = twice the largest ω at which the bound
       ``(max|kp| + max|ki|/ω)·|G(jω)|`` on |L| still exceeds 1e-3 (beyond it
       |S| stays within 0.1 % of 1), capped at ``w1``; ``w1`` itself is
-      included when finite.
+      included when finite. Without a delay, a tail of 16 points a decade
+      goes on to where the bound falls below 1e-9, so that a detuned loop's
+      peak there (|S| = 1.00016 at 0.85 rad/s on 1/(s + 1)³ with kp = 5e-4,
+      ki = 1e-4) is found and refined; with one, |S| there stays within
+      1/(1 - 1e-3) of 1 (the turns of ``e^{-jωτ}`` are not followed).
     * ``n`` log-spaced points on that span (``2 <= n <= MAX_GRID``); with a
       delay, also a linear grid fine enough (``π/(8·delay)``) to follow the
       rotation of ``e^{-jωτ}`` where |L| > 5 %; and 101 points across each
@@ -69,6 +80,12 @@ def frequency_grid(
     w_hi = max(min(w_hi, w1), 1.01 * w_lo) if w_lo < w1 else w1
     w_lo = min(w_lo, w_hi / 1.01)
     parts = [np.geomspace(w_lo, w_hi, n)]
+    faint = np.flatnonzero(bound > TAIL_END)
+    if not plant.has_delay and len(faint) and w_hi < w1:
+        w_end = min(2.0 * probe[faint[-1]], w1)
+        if w_end > w_hi:
+            decades = math.log10(w_end / w_hi)
+            parts.append(np.geomspace(w_hi, w_end, max(2, math.ceil(TAIL_DENSITY * decades))))
     if plant.has_delay:
         strong = probe[bound > 0.05]
         top = min(strong[-1] if len(strong) else w_hi, w_hi)
