@@ -22,7 +22,7 @@ from .errors import SpecificationError
 from .family import Family, members
 from .plant import Plant
 from .region import contains
-from .responses import StepResponse, default_horizon, step_response
+from .responses import StepResponse, default_horizon, simulated
 from .sweep import grid_j, local_minima
 from .timesweep import measure_pairs
 
@@ -159,15 +159,17 @@ def _starts(g: _Grid, value: NDArray, mask: NDArray, k: int) -> list[tuple[float
 
 
 def _own_response(plant: Plant, spec: Spec, kp: float, ki: float) -> StepResponse:
-    """The reference step by :func:`hinfpi.step_response` (RK4, another
-    scheme than the sweep's) over its own horizon, at most the spec's. With
-    an overshoot bound, over twice those: the slowest mode is then down to
-    (band/50)², so a late bump cannot hide beyond the end."""
+    """The reference step by :func:`hinfpi.step_response`'s RK4, measured on
+    its samples (another scheme than the sweep's), over its own horizon, at
+    most the spec's. With an overshoot bound, over twice those: the slowest
+    mode is then down to (band/50)², so a late bump cannot hide beyond the
+    end."""
     stretch = 1.0 if spec.overshoot is None else 2.0
     span = stretch * default_horizon(plant, kp, ki, spec.band)
     if spec.horizon is not None:
         span = min(span, stretch * spec.horizon)
-    return step_response(plant, kp, ki, np.linspace(0.0, span, 2001), band=spec.band)
+    t = np.linspace(0.0, span, 2001)
+    return simulated(plant, kp, ki, t, "reference", spec.band, engine=False)
 
 
 def _verified(plant: Plant | Family, spec: Spec, kp: float, ki: float) -> dict[str, float] | None:
@@ -210,7 +212,10 @@ def _fastest(plant: Plant | Family, spec: Spec, coarse: _Grid) -> tuple[float, f
             break
         kp, ki = float(last.kp[c]), float(last.ki[r])
         # The full own horizon: the map's may be cut at 10 Ts.
-        own = max(step_response(p, kp, ki, band=spec.band).settling_time for p in members(plant))
+        own = max(
+            simulated(p, kp, ki, None, "reference", spec.band, engine=False).settling_time
+            for p in members(plant)
+        )
         if abs(own - last.settling[r, c]) <= 1e-3 * own:
             return own, kp, ki
     return start[2], start[0], start[1]

@@ -268,6 +268,22 @@ def step_response(
     """
     if isinstance(plant, Family):
         return tuple(step_response(p, kp, ki, t, input=input, band=band) for p in plant)
+    return simulated(plant, kp, ki, t, input, band, engine=True)
+
+
+def simulated(
+    plant: Plant,
+    kp: float | PI,
+    ki: float | None,
+    t: ArrayLike | None,
+    input: Literal["reference", "load"],
+    band: float,
+    *,
+    engine: bool,
+) -> StepResponse:
+    """:func:`step_response` of one plant, its metrics from time_sweep's
+    engine (`engine`) or, for a check by another scheme, on the samples of
+    its own RK4 grid (the measured optimum's verification)."""
     plant = check_plant(plant)
     kp, ki = gains(kp, ki)
     kp, ki = real_number(kp, "kp"), real_number(ki, "ki")
@@ -296,7 +312,7 @@ def step_response(
     tt, y, u, y_at, u_at = plant._core.step_response(
         (kp, ki), input == "load", h, steps, np.ascontiguousarray(times)
     )
-    measured = _measured(plant, kp, ki, horizon, band)
+    measured = _measured(plant, kp, ki, horizon, band) if engine else None
     if measured is None:
         ref, load = _sampled(plant, kp, ki, input, band, tt, y)
     elif input == "reference":
