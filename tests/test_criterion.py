@@ -87,6 +87,22 @@ def test_detuned_loops_peak_in_the_tail():
         assert sw.J[r, c] == pytest.approx(j[0], rel=1e-10)
 
 
+@pytest.mark.parametrize("kp", [1e13, 1e14, 1e15])
+def test_huge_gains_peak_past_the_plants_scales(kp):
+    # |L| stays above 1e-3 far past 1e6 times the plant's scale, where the
+    # probe of the grid's span ended: J was 1 (at w = inf) for 3.16e6 at
+    # kp = 1e13 (hostile finding). Reference: |S| densely around the closed
+    # loop's resonance sqrt(kp), and slycot.
+    plant = hinfpi.Plant([1.0], [1.0, 1.0, 1.0], 0.0)
+    ki = 1e-5 * kp
+    j, _ = hinfpi.sensitivity_peak(plant, kp, ki)
+    s = 1j * np.sqrt(kp) * (1 + np.linspace(-1e-3, 1e-3, 200001))
+    dense = np.abs(1 / (1 + (kp + ki / s) / (s * s + s + 1))).max()
+    assert j == pytest.approx(dense, rel=1e-9)
+    loop = control.tf([kp, ki], [1, 0]) * plant.to_control()
+    assert j == pytest.approx(control.linfnorm(control.feedback(1, loop))[0], rel=1e-8)
+
+
 def test_sharp_peak_is_found():
     # Almost unstable: the stability edge in ki found by bisection on numpy roots, then a
     # controller just inside it has Ms in the hundreds and a very narrow peak.

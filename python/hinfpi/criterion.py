@@ -73,8 +73,19 @@ def frequency_grid(
     w_lo = 1e-2 * low
     kmax = float(np.max(np.abs(p), initial=0.0))
     imax = float(np.max(np.abs(i), initial=0.0))
-    probe = np.geomspace(w_lo, 1e6 * max(scales), 4000)
+    top = 1e6 * max(scales)
+    probe = np.geomspace(w_lo, top, 4000)
     bound = (kmax + imax / probe) * np.abs(plant.freqresp(probe))
+    # A huge gain keeps |L| up far past the plant's scales (kp = 1e13 on
+    # 1/(s² + s + 1) peaks at 3.2e6 rad/s, past the probe: J was 1): follow
+    # it down, unless it levels off (a biproper plant).
+    while bound[-1] > TAIL_END and top < 1e200:
+        more = np.geomspace(top, 1e4 * top, 400)[1:]
+        tail = (kmax + imax / more) * np.abs(plant.freqresp(more))
+        probe, bound = np.concatenate([probe, more]), np.concatenate([bound, tail])
+        if not tail[-1] < 0.5 * tail[0]:
+            break
+        top = more[-1]
     loud = np.flatnonzero(bound > TAIL_GAIN)
     w_hi = 2.0 * probe[loud[-1]] if len(loud) else 100.0 * max(scales)
     w_hi = max(min(w_hi, w1), 1.01 * w_lo) if w_lo < w1 else w1
