@@ -49,7 +49,10 @@ def test_cstr_at_90_s_settles_in_time_and_beats_c1():
     # The least J wants weaker control: the settling time binds.
     assert opt.active == ("settling_time",)
     cert = opt.certificate
-    assert cert["step_response"]["settling_time"] == opt.settling_time
+    # Reported as step_response measures it; verified by another scheme.
+    assert cert["step_response"]["settling_time"] <= 90.0
+    assert cert["step_response"]["settling_time"] == pytest.approx(opt.settling_time, rel=1e-6)
+    assert opt.settling_time == hinfpi.step_response(CSTR, opt.kp, opt.ki).settling_time
     assert max(cert["final_cell"]) < 1e-4
 
 

@@ -101,9 +101,29 @@ def test_a_last_peak_between_samples_is_measured(kp, ki):
     y = control.step_response(loop, t).outputs
     assert r.settling_time == pytest.approx(_measure_settling(t, y), rel=2e-6)
     assert r.overshoot == pytest.approx((y.max() - 1) * 100, rel=1e-5)
-    # time_sweep and step_response measure alike.
+    # time_sweep and step_response measure alike (on their own steps).
     m = measure_pairs(plant, [kp], [ki], t=float(r.t[-1]))
-    assert r.settling_time == m["settling_time"][0]
+    assert r.settling_time == pytest.approx(m["settling_time"][0], rel=1e-9)
+
+
+def test_metrics_of_a_response_cut_short_stay_within_t():
+    # The engine's run ends at its first step at or past t[-1] (1.22 s
+    # steps on the CSTR): over t = 0..20 the overshoot was 19.6087 % for
+    # 19.3022 (hostile finding). Its steps are now at most t[-1]/20000, and
+    # the response rises by 5e-5 over 1 ms here. Reference: python-control
+    # on Pade(24), every 1 ms, the samples within t.
+    plant = hinfpi.examples.cstr()
+    t = np.linspace(0.0, 20.0, 501)
+    r = hinfpi.step_response(plant, 1.5, 0.1, t)
+    d = hinfpi.step_response(plant, 1.5, 0.1, t, input="load")
+    tt = np.arange(0.0, 20.0 + 5e-4, 1e-3)
+    c = control.tf([1.5, 0.1], [1, 0])
+    y = control.step_response(control.feedback(c * _pade_plant(plant, 24), 1), tt).outputs
+    yd = control.step_response(control.feedback(_pade_plant(plant, 24), c), tt).outputs
+    assert r.overshoot == pytest.approx((y.max() - 1) * 100, rel=5e-4)
+    # IAE: |y| = 0.54 over at most 1 ms more, 1.4e-4 of it.
+    assert d.peak == pytest.approx(np.abs(yd).max(), rel=1e-4)
+    assert d.iae == pytest.approx(np.trapezoid(np.abs(yd), tt), rel=2e-4)
 
 
 def test_default_horizon_lets_the_loop_settle():

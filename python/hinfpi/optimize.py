@@ -206,8 +206,9 @@ def optimize(
         kp, ki, j, wp, certificate = _region_optimum(plant, sig, zeta, w1, box, grid, starts, tol)
     on_boundary = float(abscissa(plant, kp, ki)) > -sig - 1e-6 * max(sig, 1e-3)
     certificate = {"rule": rule, **certificate, "on_boundary": bool(on_boundary)}
-    # The measured search verified its answer by simulation already.
-    own = certificate.get("step_response") or worst_reference(plant, kp, ki)
+    # As step_response measures it (the measured search's verification by
+    # another scheme is in the certificate).
+    own = worst_reference(plant, kp, ki)
     active = certificate.pop("active", ["sigma"] if on_boundary and sig > 0 else [])
     member = None
     if isinstance(plant, Family):

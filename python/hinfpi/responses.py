@@ -182,6 +182,12 @@ def _grid(plant: Plant, horizon: float) -> tuple[float, int]:
     return h, math.ceil(horizon / h - 1e-9)
 
 
+#: Steps of time_sweep's engine over a response's horizon, at least, for
+#: its metrics: its run ends at the first step at or past the horizon, so
+#: they take in at most 1/20000 of it beyond (its own steps, about 1.2 s on
+#: the CSTR, put 0.3 % more overshoot into a response cut short at 20 s).
+ENGINE_STEPS = 20_000
+
 #: The metrics of the other input.
 _NOT_MEASURED = (math.nan, math.nan, math.nan)
 
@@ -195,7 +201,7 @@ def _measured(
     a settling time 1.2 % early). None for a loop it does not measure
     (unstable), or whose steps it cannot take (see ``time_sweep``)."""
     try:
-        m = measure_pairs(plant, [kp], [ki], t=horizon, band=band)
+        m = measure_pairs(plant, [kp], [ki], t=horizon, band=band, steps=ENGINE_STEPS)
     except ArgumentError:
         return None
     return {k: float(v[0]) for k, v in m.items()} if m["stable"][0] else None
@@ -261,8 +267,10 @@ def step_response(
     the delayed input, fourth order; the delay-free loop is discretised
     exactly); y and u at ``t`` are the solution at those times, to the same
     accuracy, not interpolated. The metrics of a stable loop are
-    :func:`~hinfpi.time_sweep`'s over the same horizon (sixth order, peaks
-    and exits found between steps), so the two agree; those of an unstable
+    :func:`~hinfpi.time_sweep`'s over the same horizon, in steps of at most
+    1/20000 of it (sixth order, peaks and exits found between steps; the
+    run ends at the first step at or past the horizon), so the two agree to
+    their accuracy; those of an unstable
     loop, or of one whose steps time_sweep cannot take, are measured on the
     internal grid.
     """
