@@ -163,7 +163,9 @@ def _parser() -> argparse.ArgumentParser:
         help="the catalogue of candidate controllers and the report",
         description="Follow the seed's procedure: sigma from the settling time "
         f"({SETTLING_RULE}); the admissible region; n candidates; for each J, Ms, Mt, margins, "
-        "and the measured reference and load responses; the one of least J. With neither "
+        "and the measured reference and load responses; best, the candidate of least J "
+        "that meets the measured specification, and beside them opt, the least J of every "
+        "PI that meets it. With neither "
         "--settling-time nor --sigma (or with --sigma 0), stability with a margin: sigma = "
         f"{STABILITY_MARGIN:g} x the fastest decay any PI reaches. Writes PNG and SVG figures, "
         "catalogue.json, catalogue.csv and report.html into --out.",
@@ -396,10 +398,15 @@ def _n(parser: argparse.ArgumentParser, n: int) -> None:
 
 
 def _ready_to_draw() -> None:
-    """A drawing worker's start: :func:`~hinfpi.report.prepare`, then no
-    final collection at exit (see :func:`run`)."""
+    """A drawing worker's start: Ctrl-C left to this process's parent (which
+    stops the pool; the terminal sends it to the workers too), then
+    :func:`~hinfpi.report.prepare`, and no final collection at exit (see
+    :func:`run`)."""
+    import signal
+
     from .report import prepare
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     prepare()
     gc.freeze()
 
@@ -623,7 +630,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def run() -> NoReturn:
     """The ``hinfpi`` program: :func:`main` on the process's arguments, then exit."""
-    code = main()
+    try:
+        code = main()
+    except KeyboardInterrupt:
+        # One line, as for the other ways a run stops, not a traceback.
+        print("hinfpi: interrupted", file=sys.stderr)
+        sys.exit(130)
     # Exit without the final collection of every module's objects (about
     # 0.15 s once numpy, scipy and matplotlib are in): the OS takes them back.
     gc.freeze()

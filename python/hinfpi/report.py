@@ -186,12 +186,14 @@ def _figures(
                     break
                 name = left.pop()
             _draw(cat, name, out)
+        for task in tasks:
+            task.result()
     except BaseException:
         with lock:
             left.clear()  # the executor stops too
+        for task in tasks:
+            task.cancel()  # those not started
         raise
-    for task in tasks:
-        task.result()
     return written
 
 
