@@ -321,11 +321,12 @@ pub fn limit_return_difference2(plant: &Plant, kp: f64) -> f64 {
 /// it is; a longer one is split (a coarse grid beside a delay).
 const TURN: f64 = 0.4;
 
-/// One end of an interval `cover` bounds: ω, F = 1 + L, F' and |F''|
+/// One end of an interval `cover` bounds: ω, G, F = 1 + L, F' and |F''|
 /// (derivatives in ω).
 #[derive(Clone, Copy)]
 struct End {
     w: f64,
+    g: C,
     f: C,
     df: C,
     d2f: f64,
@@ -369,6 +370,7 @@ pub fn cover(
         let c2 = C::new(0.0, -2.0 * ki / (w * w * w));
         End {
             w,
+            g,
             f: C::new(1.0, 0.0) + c * g,
             df: c1 * g + c * dg,
             d2f: (c2 * g + c1 * dg * 2.0 + c * d2g).norm_sqr().sqrt(),
@@ -409,6 +411,17 @@ pub fn cover(
             }
             let h = b.w - a.w;
             if tau * h > TURN {
+                // Before splitting a long turn: |F| >= 1 - |L|, with |C| at
+                // most its value at the lower end and |G| (whose delay
+                // only turns it) at most twice the larger end's, as the
+                // grid resolves the rational part. Most of the band's
+                // tail, where |L| is small, goes here unsplit.
+                let c = (kp * kp + (ki / a.w).powi(2)).sqrt();
+                let g = a.g.norm().max(b.g.norm());
+                let floor = 1.0 - 2.0 * c * g;
+                if floor > 0.0 && floor * floor >= best.1 {
+                    continue;
+                }
                 let pieces = (tau * h / TURN).ceil().min(64.0) as usize;
                 let mut left = a;
                 for i in 1..=pieces {
