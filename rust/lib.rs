@@ -34,19 +34,10 @@ use roots::Workspace;
 pub const PARALLEL_THRESHOLD: usize = 4096;
 const CHUNK: usize = 1024;
 
-/// Minimum pieces per rayon task: all of them in one (run on the calling
-/// thread) below the threshold, one above it.
-pub(crate) fn min_len(items: usize) -> usize {
-    if items < PARALLEL_THRESHOLD {
-        usize::MAX
-    } else {
-        1
-    }
-}
-
-/// `f()`, a parallel loop over `items` (split as `min_len` says), in the
-/// core's fork-safe pool (`pool`) above the threshold.
-pub(crate) fn parallel<R: Send>(items: usize, f: impl FnOnce() -> R + Send) -> R {
+/// `f(min_len)`, a parallel loop over `items` split into rayon tasks of at
+/// least `min_len` pieces: in the core's fork-safe pool above the threshold
+/// (see `pool::run`), else whole on the calling thread.
+pub(crate) fn parallel<R: Send>(items: usize, f: impl FnOnce(usize) -> R + Send) -> R {
     pool::run(items >= PARALLEL_THRESHOLD, f)
 }
 
@@ -89,10 +80,10 @@ where
     F: Fn(usize, &mut Workspace) -> T + Sync,
 {
     let mut out = vec![T::default(); len];
-    parallel(len, || {
+    parallel(len, |min_len| {
         out.par_chunks_mut(CHUNK)
             .enumerate()
-            .with_min_len(min_len(len))
+            .with_min_len(min_len)
             .for_each(|(c, o)| {
                 let mut ws = Workspace::default();
                 for (k, o) in o.iter_mut().enumerate() {

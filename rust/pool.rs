@@ -43,15 +43,16 @@ fn pool() -> &'static ThreadPool {
     }
 }
 
-/// `f()`, a parallel loop, inside this process's pool when `parallel`
-/// (its work is worth the threads), else on the calling thread: a loop
-/// that is not split never waits on the pool, and a small call pays no
-/// hand-over to it.
-pub fn run<R: Send>(parallel: bool, f: impl FnOnce() -> R + Send) -> R {
+/// `f(min_len)`, a parallel loop: inside this process's pool when
+/// `parallel` (its work is worth the threads), its tasks one piece at
+/// least; else on the calling thread, unsplit (`min_len` = all pieces): a
+/// loop that is not split never waits on a pool, and a small call pays no
+/// hand-over to one.
+pub fn run<R: Send>(parallel: bool, f: impl FnOnce(usize) -> R + Send) -> R {
     if parallel {
-        pool().install(f)
+        pool().install(|| f(1))
     } else {
-        f()
+        f(usize::MAX)
     }
 }
 
@@ -64,9 +65,9 @@ mod tests {
     fn one_pool_per_process_and_loops_run_in_it() {
         let (a, b) = (pool() as *const ThreadPool, pool() as *const ThreadPool);
         assert_eq!(a, b);
-        let sum: u64 = run(true, || {
+        let sum: u32 = run(true, |min_len| {
             assert!(rayon::current_thread_index().is_some());
-            (0..10_000u64).into_par_iter().sum()
+            (0..10_000u32).into_par_iter().with_min_len(min_len).sum()
         });
         assert_eq!(sum, 10_000 * 9_999 / 2);
     }

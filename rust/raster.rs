@@ -308,15 +308,15 @@ pub fn pairs(
         pieces.push((r, s, row));
         rest = tail;
     }
-    crate::parallel(kp.len(), || {
-        pieces
-            .into_par_iter()
-            .with_min_len(crate::min_len(kp.len()))
-            .for_each_init(Workspace::default, |ws, (r, s, row)| {
+    crate::parallel(kp.len(), |min_len| {
+        pieces.into_par_iter().with_min_len(min_len).for_each_init(
+            Workspace::default,
+            |ws, (r, s, row)| {
                 let y = row_ki[r];
                 let xs = &sorted_kp[s..s + row.len()];
                 fill_row(xs, crossings[r].as_deref(), |x| count(x, y, ws), row);
-            })
+            },
+        )
     });
     let mut out = vec![false; kp.len()];
     for (k, &i) in order.iter().enumerate() {

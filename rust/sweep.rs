@@ -270,13 +270,13 @@ pub fn sweep(
     } else {
         None
     };
-    crate::parallel(nx * ny, || {
+    crate::parallel(nx * ny, |min_len| {
         out.j
             .par_chunks_mut(nx)
             .zip(out.w_peak.par_chunks_mut(nx))
             .zip(out.admissible.par_chunks_mut(nx))
             .enumerate()
-            .with_min_len(crate::min_len(nx * ny))
+            .with_min_len(min_len)
             .for_each(|(r, ((j, wp), ad))| {
                 let mut ws = Workspace::default();
                 let ki = ki_axis[r];
@@ -311,11 +311,11 @@ pub fn sweep(
     });
     if with_abscissa {
         let f = admit.finder();
-        crate::parallel(nx * ny, || {
+        crate::parallel(nx * ny, |min_len| {
             out.abscissa
                 .par_chunks_mut(nx)
                 .enumerate()
-                .with_min_len(crate::min_len(nx * ny))
+                .with_min_len(min_len)
                 .for_each(|(r, a)| {
                     let mut ws = Workspace::default();
                     for (a, &x) in a.iter_mut().zip(kp_axis) {
@@ -340,12 +340,12 @@ pub fn sensitivity_peak(
     let stable = stab.mask(plant, kp, ki)?;
     let (mut j, mut w_peak) = (vec![0.0; kp.len()], vec![0.0; kp.len()]);
     let n = TILE * 4;
-    crate::parallel(kp.len(), || {
+    crate::parallel(kp.len(), |min_len| {
         j.par_chunks_mut(n)
             .zip(w_peak.par_chunks_mut(n))
             .zip(kp.par_chunks(n).zip(ki.par_chunks(n)))
             .zip(stable.par_chunks(n))
-            .with_min_len(crate::min_len(kp.len()))
+            .with_min_len(min_len)
             .for_each(|(((j, wp), (p, i)), s)| {
                 let tile = |a: usize, b: usize| Pairs {
                     kp: &p[a..b],

@@ -1919,9 +1919,9 @@ fn simulate(
         jobs.push(job);
         rest = tail;
     }
-    let done: Vec<Vec<(usize, Metrics)>> = crate::pool::run(work.len() >= 16, || {
+    let done: Vec<Vec<(usize, Metrics)>> = crate::pool::run(work.len() >= 16, |min_len| {
         jobs.par_iter()
-            .with_min_len(if work.len() < 16 { usize::MAX } else { 1 })
+            .with_min_len(min_len)
             .map_init(Buffers::default, |bufs, job| {
                 fn group<const L: usize>(
                     job: &[(usize, f64, usize)],

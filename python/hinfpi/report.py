@@ -424,11 +424,12 @@ def write_report(
         The fit the plant was identified by: :func:`write_fit`'s files are
         written too, and the page opens with the fit.
     executor : concurrent.futures.Executor, optional
-        Draws figures one at a time beside this process, which takes every
-        figure the executor has not started: a ``ProcessPoolExecutor`` whose
-        workers can write into `out`, best made early and ready to draw (the
-        command line runs :func:`prepare` and forks its worker before
-        computing the catalogue). Each task carries the pickled
+        A ``ProcessPoolExecutor`` of several workers draws every figure, as
+        many at once as it has workers; any other executor draws them one at
+        a time beside this process, which takes every figure it has not
+        started. Its workers must be able to write into `out`; best made
+        early and ready to draw (the command line forks its workers, each
+        started by :func:`prepare`, before computing the catalogue). Each task carries the pickled
         catalogue. Drawing holds the interpreter: threads do not help. None
         draws every figure here.
 
