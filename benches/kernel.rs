@@ -36,6 +36,7 @@ fn kernel(c: &mut Criterion) {
                 },
                 &mut m,
                 &mut at,
+                None,
             )
         })
     });
@@ -50,6 +51,7 @@ fn kernel(c: &mut Criterion) {
                 },
                 &mut m,
                 &mut at,
+                None,
             )
         })
     });
@@ -58,7 +60,7 @@ fn kernel(c: &mut Criterion) {
         kp: &kp,
         coeffs: &coeffs,
     };
-    grid_minimum(&fd, &row, &mut m, &mut at);
+    grid_minimum(&fd, &row, &mut m, &mut at, None);
     c.bench_function("refine_peak", |b| {
         b.iter(|| {
             refine_peak(

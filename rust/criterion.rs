@@ -8,6 +8,7 @@
 //! refined off the grid in `peak`.
 use crate::plant::Plant;
 use crate::poly;
+use crate::screen::Screen;
 use num_complex::Complex64 as C;
 
 /// G(jω) once per frequency, as the coefficients of the affine map
@@ -25,6 +26,8 @@ pub struct FrequencyData {
     pub(crate) delay_term: Vec<C>,
     /// d²G/dω², for `peak::cover`'s bound between grid points.
     pub(crate) d2g: Vec<C>,
+    /// Beside a delay, the bounds that find a map cell's rival dips.
+    pub(crate) screen: Option<Screen>,
 }
 
 impl FrequencyData {
@@ -38,6 +41,7 @@ impl FrequencyData {
             delay_term.push(e);
         }
         FrequencyData {
+            screen: Screen::new(plant.delay(), w, &g, &dg, &d2g),
             w: w.to_vec(),
             // G/(jω) = (Im G - j Re G)/ω
             re_i: g.iter().zip(w).map(|(g, w)| g.im / w).collect(),
@@ -63,7 +67,7 @@ impl FrequencyData {
 pub const TILE: usize = 256;
 /// Frequencies per block: the inner loop keeps only a running minimum (a
 /// pure vector min); the block that holds it is recorded once per block.
-const BLOCK: usize = 32;
+pub(crate) const BLOCK: usize = 32;
 
 #[inline(always)]
 fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
@@ -86,6 +90,8 @@ pub trait Controllers {
     }
     fn at(&self, fd: &FrequencyData, k: usize) -> Self::Frequency;
     fn param(&self, i: usize) -> Self::Param;
+    /// |kp| and |ki| of a controller.
+    fn gains(&self, p: Self::Param) -> (f64, f64);
     fn value<const FMA: bool>(f: Self::Frequency, p: Self::Param) -> f64;
     /// Lower bounds of `value`, block by block of `BLOCK` frequencies, over
     /// every controller of `group`; false when the form gives none. Blocks
@@ -116,6 +122,10 @@ impl Controllers for Pairs<'_> {
         (self.kp[i], self.ki[i])
     }
     #[inline(always)]
+    fn gains(&self, (kp, ki): (f64, f64)) -> (f64, f64) {
+        (kp.abs(), ki.abs())
+    }
+    #[inline(always)]
     fn value<const FMA: bool>([rp, ip, ri, ii]: [f64; 4], (kp, ki): (f64, f64)) -> f64 {
         let re = madd::<FMA>(ki, ri, madd::<FMA>(kp, rp, 1.0));
         let im = madd::<FMA>(ki, ii, kp * ip);
@@ -128,6 +138,7 @@ impl Controllers for Pairs<'_> {
 /// b = 2 Re(u·conj G), c = |u|²; and per block of frequencies the ranges
 /// of a, b and c that bound the block's values (`Block`).
 pub struct RowCoeffs {
+    ki: f64,
     abc: Vec<[f64; 3]>,
     blocks: Vec<Block>,
 }
@@ -194,7 +205,7 @@ impl RowCoeffs {
                 blk
             })
             .collect();
-        RowCoeffs { abc, blocks }
+        RowCoeffs { ki, abc, blocks }
     }
 }
 
@@ -217,6 +228,10 @@ impl Controllers for Row<'_> {
     #[inline(always)]
     fn param(&self, i: usize) -> f64 {
         self.kp[i]
+    }
+    #[inline(always)]
+    fn gains(&self, kp: f64) -> (f64, f64) {
+        (kp.abs(), self.coeffs.ki.abs())
     }
     #[inline(always)]
     fn value<const FMA: bool>([a, b, c]: [f64; 3], x: f64) -> f64 {
@@ -246,6 +261,7 @@ fn tile_body<const FMA: bool, L: Controllers>(
     l: &L,
     m: &mut [f64],
     at: &mut [u64],
+    mut rivals: Option<&mut Vec<(usize, usize)>>,
 ) {
     let n = l.len().min(m.len()).min(at.len()).min(TILE);
     let nf = fd.len();
@@ -257,7 +273,8 @@ fn tile_body<const FMA: bool, L: Controllers>(
         // A short group repeats its last controller (and drops the copies).
         let p: [L::Param; GROUP] = std::array::from_fn(|i| l.param(g + i.min(size - 1)));
         order.clear();
-        if l.block_bounds(&p[..size], &mut bounds) {
+        let bounded = l.block_bounds(&p[..size], &mut bounds);
+        if bounded {
             order.extend(bounds.iter().enumerate().map(|(b, &v)| (v, b * BLOCK)));
             // Lowest bound first: the block holding the minimum usually
             // comes first, and most others are then skipped.
@@ -301,26 +318,78 @@ fn tile_body<const FMA: bool, L: Controllers>(
             m[g + i] = gm[i];
             at[g + i] = best as u64;
         }
+        if let (Some(out), Some(screen)) = (rivals.as_deref_mut(), &fd.screen) {
+            let gains: [(f64, f64); GROUP] = std::array::from_fn(|i| l.gains(p[i]));
+            let most = |f: fn(&(f64, f64)) -> f64| gains.iter().map(f).fold(0.0, f64::max);
+            let (kp_most, ki_most) = (most(|g| g.0), most(|g| g.1));
+            let least_most = gm[..size].iter().copied().fold(0.0, f64::max);
+            let live = if size == GROUP {
+                u32::MAX
+            } else {
+                (1u32 << size) - 1
+            };
+            for (b, reach) in screen.blocks.iter().enumerate() {
+                // No sample of the block below any controller's threshold.
+                if bounded && bounds[b] >= reach.threshold(least_most, kp_most, ki_most) {
+                    continue;
+                }
+                let t: [f64; GROUP] =
+                    std::array::from_fn(|i| reach.threshold(gm[i], gains[i].0, gains[i].1));
+                for k in b * BLOCK..((b + 1) * BLOCK).min(nf) {
+                    let f = l.at(fd, k);
+                    let mut below = 0u32;
+                    for i in 0..GROUP {
+                        below |= u32::from(L::value::<FMA>(f, p[i]) < t[i]) << i;
+                    }
+                    below &= live;
+                    while below != 0 {
+                        out.push((g + below.trailing_zeros() as usize, k));
+                        below &= below - 1;
+                    }
+                }
+            }
+        }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,fma")]
-unsafe fn tile_avx512<L: Controllers>(fd: &FrequencyData, l: &L, m: &mut [f64], at: &mut [u64]) {
-    tile_body::<true, L>(fd, l, m, at)
+unsafe fn tile_avx512<L: Controllers>(
+    fd: &FrequencyData,
+    l: &L,
+    m: &mut [f64],
+    at: &mut [u64],
+    rivals: Option<&mut Vec<(usize, usize)>>,
+) {
+    tile_body::<true, L>(fd, l, m, at, rivals)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn tile_avx2<L: Controllers>(fd: &FrequencyData, l: &L, m: &mut [f64], at: &mut [u64]) {
-    tile_body::<true, L>(fd, l, m, at)
+unsafe fn tile_avx2<L: Controllers>(
+    fd: &FrequencyData,
+    l: &L,
+    m: &mut [f64],
+    at: &mut [u64],
+    rivals: Option<&mut Vec<(usize, usize)>>,
+) {
+    tile_body::<true, L>(fd, l, m, at, rivals)
 }
 
 /// For each controller of the tile (at most `TILE`): min over the grid of
-/// |1 + L|² and the index of the frequency where it is reached. Dispatches
-/// at run time to AVX-512 or AVX2 builds of the loop (with FMA) when the CPU
-/// has them.
-pub fn grid_minimum<L: Controllers>(fd: &FrequencyData, l: &L, m: &mut [f64], at: &mut [u64]) {
+/// |1 + L|² and the index of the frequency where it is reached. With
+/// `rivals`, and beside a delay, also the (controller, frequency) samples
+/// that lie below their block's `screen::Reach::threshold` from the
+/// controller's minimum: the grid minima among them may hold a deeper dip.
+/// Dispatches at run time to AVX-512 or AVX2 builds of the loop (with FMA)
+/// when the CPU has them.
+pub fn grid_minimum<L: Controllers>(
+    fd: &FrequencyData,
+    l: &L,
+    m: &mut [f64],
+    at: &mut [u64],
+    rivals: Option<&mut Vec<(usize, usize)>>,
+) {
     assert!(
         l.len() <= TILE,
         "grid_minimum takes at most TILE controllers"
@@ -330,15 +399,15 @@ pub fn grid_minimum<L: Controllers>(fd: &FrequencyData, l: &L, m: &mut [f64], at
         if std::is_x86_feature_detected!("fma") {
             if std::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the features the function was compiled for are present.
-                return unsafe { tile_avx512(fd, l, m, at) };
+                return unsafe { tile_avx512(fd, l, m, at, rivals) };
             }
             if std::is_x86_feature_detected!("avx2") {
                 // SAFETY: as above.
-                return unsafe { tile_avx2(fd, l, m, at) };
+                return unsafe { tile_avx2(fd, l, m, at, rivals) };
             }
         }
     }
-    tile_body::<false, L>(fd, l, m, at)
+    tile_body::<false, L>(fd, l, m, at, rivals)
 }
 
 /// G(jω), dG/dω and d²G/dω² (d/dω = j d/ds), with the exact delay, and
@@ -385,7 +454,7 @@ mod tests {
                     coeffs: &row,
                 };
                 let (mut m, mut at) = (vec![0.0; TILE], vec![0u64; TILE]);
-                grid_minimum(&fd, &l, &mut m, &mut at);
+                grid_minimum(&fd, &l, &mut m, &mut at, None);
                 let fma = cfg!(target_arch = "x86_64") && std::is_x86_feature_detected!("fma");
                 for i in 0..TILE {
                     let value = |k: usize| {
@@ -417,7 +486,7 @@ mod tests {
         let ki = vec![0.05; TILE];
         let (mut m, mut at) = (vec![0.0; TILE], vec![0u64; TILE]);
         let (mut m2, mut at2) = (vec![0.0; TILE], vec![0u64; TILE]);
-        grid_minimum(&fd, &Pairs { kp: &kp, ki: &ki }, &mut m, &mut at);
+        grid_minimum(&fd, &Pairs { kp: &kp, ki: &ki }, &mut m, &mut at, None);
         let row = RowCoeffs::new(&fd, 0.05);
         grid_minimum(
             &fd,
@@ -427,6 +496,7 @@ mod tests {
             },
             &mut m2,
             &mut at2,
+            None,
         );
         for i in 0..TILE {
             assert!((m[i] - m2[i]).abs() <= 1e-12 * m[i]);

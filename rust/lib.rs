@@ -13,6 +13,7 @@ pub mod prepared;
 pub mod raster;
 pub mod region;
 pub mod roots;
+pub mod screen;
 pub mod sim;
 pub mod simd;
 pub mod sweep;

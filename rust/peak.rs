@@ -4,6 +4,7 @@
 use crate::criterion::FrequencyData;
 use crate::plant::Plant;
 use crate::poly;
+use crate::screen::TURN;
 use num_complex::Complex64 as C;
 
 /// |1 + L(jω)|² and its ω-derivative at grid point k, from the stored G, G'.
@@ -317,10 +318,6 @@ pub fn limit_return_difference2(plant: &Plant, kp: f64) -> f64 {
     }
 }
 
-/// Largest turn τ·h of exp(-jωτ) over an interval that `cover` bounds as
-/// it is; a longer one is split (a coarse grid beside a delay).
-const TURN: f64 = 0.4;
-
 /// One end of an interval `cover` bounds: ω, G, F = 1 + L, F' and |F''|
 /// (derivatives in ω).
 #[derive(Clone, Copy)]
@@ -445,6 +442,34 @@ pub fn cover(
         (1.0 / best.1.sqrt(), best.0)
     } else {
         (j, w)
+    }
+}
+
+/// A map cell's peak (J, ω), `found` from its grid minimum, once the
+/// sample at index `k` that `screen` flagged is weighed: where it is a local
+/// minimum of the samples (a neighbour across an interval longer than TURN,
+/// which the screen's floor bounds, does not count), its dip is refined as
+/// the grid minimum's was (`refine_peak`), and the higher |S| kept.
+pub fn rival(
+    plant: &Plant,
+    fd: &FrequencyData,
+    w1: f64,
+    (kp, ki): (f64, f64),
+    k: usize,
+    found: (f64, f64),
+) -> (f64, f64) {
+    let v = |k: usize| grid_value_slope(fd, (kp, ki), k).0;
+    let here = v(k);
+    let short = |a: usize, b: usize| plant.delay() * (fd.w[b] - fd.w[a]) <= TURN;
+    let lower = |n: usize| short(k.min(n), k.max(n)) && v(n) < here;
+    if (k > 0 && lower(k - 1)) || (k + 1 < fd.len() && lower(k + 1)) {
+        return found;
+    }
+    let other = refine_peak(plant, fd, kp, ki, k, here, w1);
+    if other.0 > found.0 {
+        other
+    } else {
+        found
     }
 }
 

@@ -2,7 +2,7 @@
 //! and rectangular grids, in tiles, in parallel above a threshold.
 use crate::criterion::{grid_minimum, Controllers, FrequencyData, Pairs, Row, RowCoeffs, TILE};
 use crate::error::{Error, Result};
-use crate::peak::{cover, refine_peaks};
+use crate::peak::{cover, refine_peaks, rival};
 use crate::prepared::Prepared;
 use crate::raster::{self, fill_row, Boundaries, Interval};
 use crate::region::{DRegion, Membership};
@@ -62,25 +62,42 @@ pub fn check_frequencies(w: &[f64], w1: f64) -> Result<()> {
     Ok(())
 }
 
+/// How a peak found from the grid's minimum is made sure of beside a delay,
+/// where a sharp dip on one turn of e^{-jωτ} can be sampled above a
+/// shallower one.
+#[derive(Clone, Copy, PartialEq)]
+enum Guard {
+    /// Every interval between the grid's points bounded, and searched where
+    /// a deeper dip could hide (`peak::cover`): pairs, reported one by one.
+    Cover,
+    /// Every grid minimum that could hold a deeper dip refined (`screen`;
+    /// the cover where the grid does not follow the delay's turns): a map's
+    /// cells, where the cover would cost tens of times the kernel.
+    Rivals,
+    /// No delay: the grid resolves the rational part.
+    None,
+}
+
 /// What computing J needs besides the controllers.
 struct Peaks<'a> {
     plant: &'a Prepared,
     fd: Arc<FrequencyData>,
     w1: f64,
-    /// Make sure of every peak beside a delay (`peak::cover`): pairs, where
-    /// the answers are reported one by one; a map's grid cells take the
-    /// grid's minimum (the cover costs tens of times the kernel).
-    cover: bool,
+    guard: Guard,
 }
 
 impl<'a> Peaks<'a> {
-    fn new(plant: &'a Prepared, w: &[f64], w1: f64, cover: bool) -> Result<Self> {
+    fn new(plant: &'a Prepared, w: &[f64], w1: f64, guard: Guard) -> Result<Self> {
         check_frequencies(w, w1)?;
         Ok(Peaks {
             plant,
             fd: plant.frequency_data(w),
             w1,
-            cover: cover && plant.plant().has_delay(),
+            guard: if plant.plant().has_delay() {
+                guard
+            } else {
+                Guard::None
+            },
         })
     }
 }
@@ -101,13 +118,19 @@ impl Peaks<'_> {
         let (mut m, mut at) = ([0.0; TILE], [0u64; TILE]);
         // The stable controllers of a tile, refined together.
         let mut picked = Picked::default();
+        let (plant, fd) = (self.plant.plant(), &*self.fd);
+        let mut rivals = Vec::new();
         for start in (0..kp.len()).step_by(TILE) {
             let end = (start + TILE).min(kp.len());
-            grid_minimum(&self.fd, &tile(start, end), &mut m, &mut at);
+            rivals.clear();
+            let screen = (self.guard == Guard::Rivals).then_some(&mut rivals);
+            grid_minimum(fd, &tile(start, end), &mut m, &mut at, screen);
             picked.clear();
+            picked.slot.resize(end - start, usize::MAX);
             for i in start..end {
                 (j[i], w_peak[i]) = (f64::INFINITY, f64::NAN);
                 if stable[i] {
+                    picked.slot[i - start] = picked.index.len();
                     picked.index.push(i);
                     picked.kp.push(kp[i]);
                     picked.ki.push(ki(i));
@@ -117,25 +140,36 @@ impl Peaks<'_> {
             }
             picked.out.resize(picked.index.len(), (0.0, 0.0));
             refine_peaks(
-                self.plant.plant(),
-                &self.fd,
+                plant,
+                fd,
                 self.w1,
                 (&picked.kp, &picked.ki),
                 (&picked.at, &picked.grid),
                 &mut picked.out,
             );
+            for &(i, k) in &rivals {
+                let n = picked.slot[i];
+                // Beside the grid minimum, refine_peak searched already.
+                if n == usize::MAX || k.abs_diff(picked.at[n]) <= 1 {
+                    continue;
+                }
+                let pair = (picked.kp[n], picked.ki[n]);
+                picked.out[n] = rival(plant, fd, self.w1, pair, k, picked.out[n]);
+            }
             for (n, &i) in picked.index.iter().enumerate() {
-                (j[i], w_peak[i]) = if self.cover {
-                    let pair = (picked.kp[n], picked.ki[n]);
-                    cover(
-                        self.plant.plant(),
-                        &self.fd,
-                        pair,
-                        picked.at[n],
-                        picked.out[n],
-                    )
+                let pair = (picked.kp[n], picked.ki[n]);
+                let found = picked.out[n];
+                let covered = match (self.guard, &fd.screen) {
+                    (Guard::Cover, _) => true,
+                    (Guard::Rivals, Some(screen)) => {
+                        !screen.floor_holds(pair, (found.0 * found.0).recip())
+                    }
+                    _ => false,
+                };
+                (j[i], w_peak[i]) = if covered {
+                    cover(plant, fd, pair, picked.at[n], found)
                 } else {
-                    picked.out[n]
+                    found
                 };
             }
         }
@@ -145,6 +179,8 @@ impl Peaks<'_> {
 /// `Peaks::compute`'s buffers for the stable controllers of a tile.
 #[derive(Default)]
 struct Picked {
+    /// Each controller's place among the picked (usize::MAX: not picked).
+    slot: Vec<usize>,
     index: Vec<usize>,
     kp: Vec<f64>,
     ki: Vec<f64>,
@@ -155,6 +191,7 @@ struct Picked {
 
 impl Picked {
     fn clear(&mut self) {
+        self.slot.clear();
         self.index.clear();
         self.kp.clear();
         self.ki.clear();
@@ -248,7 +285,7 @@ pub fn sweep(
     region: DRegion,
     with_abscissa: bool,
 ) -> Result<Sweep> {
-    let peaks = Peaks::new(plant, w, w1, false)?;
+    let peaks = Peaks::new(plant, w, w1, Guard::Rivals)?;
     crate::check_finite(kp_axis, ki_axis)?;
     let admit = Membership::new(plant, region)?;
     let stab = Stability::new(plant)?;
@@ -335,7 +372,7 @@ pub fn sensitivity_peak(
     w: &[f64],
     w1: f64,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
-    let peaks = Peaks::new(plant, w, w1, true)?;
+    let peaks = Peaks::new(plant, w, w1, Guard::Cover)?;
     let stab = Stability::new(plant)?;
     let stable = stab.mask(plant, kp, ki)?;
     let (mut j, mut w_peak) = (vec![0.0; kp.len()], vec![0.0; kp.len()]);
@@ -355,4 +392,48 @@ pub fn sensitivity_peak(
             })
     });
     Ok((j, w_peak))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::Plant;
+
+    #[test]
+    fn map_cells_agree_with_covered_pairs_beside_a_delay() {
+        // A dip sampled above a shallower one: the map's cells refine their
+        // rivals (up to 85 % low before), the pairs cover every interval.
+        let plant = |num: &[f64], den: &[f64], tau| Plant::new(num, den, tau).unwrap();
+        let cases = [
+            (plant(&[1.0], &[1.0, 0.1, 1.0], 8.0), 0.6, 0.12),
+            (plant(&[-2.0, 1.0], &[1.0, 3.0, 2.0], 20.0), 1.2, 0.05),
+        ];
+        for (plant, kp_span, ki_top) in cases {
+            let p = Prepared::new(plant);
+            let tau = p.plant().delay();
+            // As the default grid: log-spaced, and linear at π/(8τ) to 5 rad/s.
+            let mut w: Vec<f64> = (0..1000).map(|k| 1e-4 * 1.0162f64.powi(k)).collect();
+            let step = std::f64::consts::PI / (8.0 * tau);
+            w.extend((1..).map(|k| k as f64 * step).take_while(|&x| x < 5.0));
+            w.sort_by(f64::total_cmp);
+            w.dedup();
+            let kp: Vec<f64> = (0..48).map(|i| kp_span * (i as f64 / 47.0 - 0.5)).collect();
+            let ki: Vec<f64> = (1..=48).map(|i| ki_top * i as f64 / 48.0).collect();
+            let region = DRegion::new(0.0, None).unwrap();
+            let map = sweep(&p, (&kp, &ki), (&w, f64::INFINITY), region, false).unwrap();
+            let (mut pk, mut pi, mut want) = (vec![], vec![], vec![]);
+            for (n, &j) in map.j.iter().enumerate() {
+                if j.is_finite() && j < 1e6 {
+                    pk.push(kp[n % kp.len()]);
+                    pi.push(ki[n / kp.len()]);
+                    want.push(j);
+                }
+            }
+            assert!(want.len() > 300, "{} stable cells", want.len());
+            let (j, _) = sensitivity_peak(&p, &pk, &pi, &w, f64::INFINITY).unwrap();
+            for (n, (&a, &b)) in want.iter().zip(&j).enumerate() {
+                assert!((a - b).abs() <= 1e-9 * b, "{} {}: {a} {b}", pk[n], pi[n]);
+            }
+        }
+    }
 }

@@ -1,4 +1,4 @@
-"""Shared plants and independent reference computations (numpy only)."""
+"""Shared plants and independent reference computations (numpy, and scipy to refine)."""
 
 from __future__ import annotations
 
@@ -57,6 +57,30 @@ def delta_scale(plant: hinfpi.Plant, s: complex, kp: float, ki: float) -> float:
     return abs(s * np.polyval(plant.den, s)) + abs(
         (kp * s + ki) * np.polyval(plant.num, s) * np.exp(-plant.delay * s)
     )
+
+
+def numpy_s(plant, kp, ki, w):
+    """|S(jw)| from numpy alone."""
+    s = 1j * np.asarray(w)
+    g = np.polyval(plant.num, s) / np.polyval(plant.den, s) * np.exp(-plant.delay * s)
+    return 1 / np.abs(1 + (kp + ki / s) * g)
+
+
+def dense_j(plant, kp, ki, lo, hi, n=2_000_000):
+    """sup |S| on [lo, hi]: numpy on n log-spaced points, then bounded Brent
+    (scipy) between the neighbours of the best."""
+    from scipy.optimize import minimize_scalar
+
+    w = np.geomspace(lo, hi, n)
+    s = numpy_s(plant, kp, ki, w)
+    k = int(np.argmax(s))
+    r = minimize_scalar(
+        lambda x: -numpy_s(plant, kp, ki, [x])[0],
+        bounds=(w[max(k - 1, 0)], w[min(k + 1, n - 1)]),
+        method="bounded",
+        options={"xatol": 1e-15},
+    )
+    return max(s[k], -r.fun)
 
 
 @pytest.fixture(params=sorted(RATIONAL))

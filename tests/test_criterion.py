@@ -7,7 +7,7 @@ import pytest
 import hinfpi
 from hinfpi.errors import ArgumentError
 
-from conftest import numpy_roots
+from conftest import dense_j, numpy_roots, numpy_s
 
 LOOPS = [
     # (plant, controllers): ordinary lags, a resonance, an unstable pole, a RHP zero, a
@@ -200,13 +200,6 @@ def test_frequency_grid_errors():
         hinfpi.sensitivity_peak(p, 0.5, 0.3, w=[1e-300, 1e-299])
 
 
-def _numpy_s(plant, kp, ki, w):
-    """|S(jw)| from numpy alone."""
-    s = 1j * np.asarray(w)
-    g = np.polyval(plant.num, s) / np.polyval(plant.den, s) * np.exp(-plant.delay * s)
-    return 1 / np.abs(1 + (kp + ki / s) * g)
-
-
 def test_j_is_never_below_a_sample_of_its_own_grid():
     # Coarse grids beside a delay: Brent settled in a local minimum of |1 + L|
     # above the grid point's, and J came out below |S| at one of the grid's
@@ -220,24 +213,7 @@ def test_j_is_never_below_a_sample_of_its_own_grid():
     for plant, kp, ki, w in cases:
         j, _ = hinfpi.sensitivity_peak(plant, kp, ki, w=w)
         if np.isfinite(j):
-            assert j >= _numpy_s(plant, kp, ki, w).max() * (1 - 1e-12)
-
-
-def _dense_j(plant, kp, ki, lo, hi, n=2_000_000):
-    """sup |S| on [lo, hi]: numpy on n log-spaced points, then bounded Brent
-    (scipy) between the neighbours of the best."""
-    from scipy.optimize import minimize_scalar
-
-    w = np.geomspace(lo, hi, n)
-    s = _numpy_s(plant, kp, ki, w)
-    k = int(np.argmax(s))
-    r = minimize_scalar(
-        lambda x: -_numpy_s(plant, kp, ki, [x])[0],
-        bounds=(w[max(k - 1, 0)], w[min(k + 1, n - 1)]),
-        method="bounded",
-        options={"xatol": 1e-15},
-    )
-    return max(s[k], -r.fun)
+            assert j >= numpy_s(plant, kp, ki, w).max() * (1 - 1e-12)
 
 
 @pytest.mark.parametrize(
@@ -253,14 +229,14 @@ def test_a_dip_the_grid_samples_high_is_found(num, den, delay, kp, ki):
     plant = hinfpi.Plant(num, den, delay)
     w = hinfpi.frequency_grid(plant, kp, ki)
     j, _ = hinfpi.sensitivity_peak(plant, kp, ki)
-    ref = _dense_j(plant, kp, ki, w[0], w[-1])
+    ref = dense_j(plant, kp, ki, w[0], w[-1])
     assert j == pytest.approx(ref, rel=1e-8)
 
 
 def test_a_coarse_grid_beside_a_delay_still_gives_the_sup():
     plant = hinfpi.Plant.fopdt(1.0, 0.5, 5.0)
     j, _ = hinfpi.sensitivity_peak(plant, 0.3, 0.05, w=[0.1, 0.4, 3.0])
-    assert j == pytest.approx(_dense_j(plant, 0.3, 0.05, 0.1, 3.0), rel=1e-8)
+    assert j == pytest.approx(dense_j(plant, 0.3, 0.05, 0.1, 3.0), rel=1e-8)
 
 
 def test_a_p_loop_peaks_at_zero_frequency():
@@ -272,7 +248,7 @@ def test_a_p_loop_peaks_at_zero_frequency():
     assert j == pytest.approx(1 / 31, rel=1e-12) and wp == 0.0
     # With integral action |S(0)| = 0: the limit plays no part.
     j, wp = hinfpi.sensitivity_peak(plant, 30.0, 1.0)
-    assert wp > 0 and j == pytest.approx(_numpy_s(plant, 30.0, 1.0, [wp])[0], rel=1e-12)
+    assert wp > 0 and j == pytest.approx(numpy_s(plant, 30.0, 1.0, [wp])[0], rel=1e-12)
 
 
 @pytest.mark.parametrize("case", range(len(LOOPS)))

@@ -8,7 +8,7 @@ import pytest  # noqa: E402
 import hinfpi  # noqa: E402
 from hinfpi.errors import ArgumentError  # noqa: E402
 
-from conftest import RATIONAL  # noqa: E402
+from conftest import RATIONAL, dense_j  # noqa: E402
 
 CASES = {
     "cstr": (hinfpi.examples.cstr(), 0.03),
@@ -43,6 +43,35 @@ def test_j_equals_sensitivity_peak(swept):
     # With its own default grid too: refined values do not depend on the grid.
     j2, _ = hinfpi.sensitivity_peak(plant, gp[fin][:50], gi[fin][:50])
     np.testing.assert_allclose(s.J[fin][:50], j2, rtol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "num, den, delay",
+    [
+        # Map cells took the grid's least sample, refined: 224 of 2671 cells
+        # low by more than 1e-4, up to 25 % (22.57 for 29.88), and 2.896 for
+        # 2.951 at kp = -0.927, ki = 0.026 (a deeper dip sampled high).
+        ([-2.0, 1.0], [1.0, 3.0, 2.0], 20.0),
+        # Up to 85 % low on 15 of 7291 cells of a 100 x 100 map.
+        ([1.0], [1.0, 0.1, 1.0], 8.0),
+    ],
+)
+def test_map_cells_refine_every_dip_that_could_be_deeper(num, den, delay):
+    plant = hinfpi.Plant(num, den, delay)
+    x0, x1, y0, y1 = hinfpi.region(plant, 0.0).bounds
+    s = hinfpi.sweep(plant, np.linspace(x0, x1, 100), np.linspace(y0, y1, 100))
+    gp, gi = np.meshgrid(s.kp, s.ki)
+    # Beside the stability boundary |1 + L| falls to rounding (J ~ 1e9).
+    fin = s.J < 1e6
+    assert fin.sum() > 5000
+    # Against every interval of the same grid bounded (peak::cover) ...
+    j, _ = hinfpi.sensitivity_peak(plant, gp[fin], gi[fin], w=s.w)
+    np.testing.assert_allclose(s.J[fin], j, rtol=1e-9)
+    # ... and against numpy on two million frequencies, at cells of J < 4.
+    rng = np.random.default_rng(5)
+    for n in rng.choice(np.flatnonzero(s.J < 4), 4, replace=False):
+        kp, ki = gp.flat[n], gi.flat[n]
+        assert s.J.flat[n] == pytest.approx(dense_j(plant, kp, ki, s.w[0], s.w[-1]), rel=1e-8)
 
 
 def test_abscissa_and_mask_match_the_region(swept):

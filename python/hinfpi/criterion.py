@@ -61,7 +61,11 @@ def frequency_grid(
     also bounds ``|1 + L|`` between the grid's points and searches every
     interval where a deeper dip could hide (a sharp dip on one turn of
     ``e^{-jωτ}`` can be sampled above a shallower one); a :func:`sweep`
-    map's cells take the grid's peak, refined.
+    map's cells refine every local minimum of their samples that lies
+    within the bound on how far below its samples a dip can reach (from
+    ``|G|``, ``|G'|``, ``|G''|`` at the grid's points), and are bounded
+    interval by interval only where the grid does not follow the delay's
+    turns.
     """
     plant = check_plant(plant)
     w1 = check_w1(w1, plant)
