@@ -268,6 +268,7 @@ fn tile_body<const FMA: bool, L: Controllers>(
     let mut bounds = vec![0.0; nf.div_ceil(BLOCK)];
     // Blocks in the order they are tried: (lower bound, first frequency).
     let mut order: Vec<(f64, usize)> = Vec::with_capacity(bounds.len());
+    let mut visited: Vec<(usize, [f64; GROUP])> = Vec::new();
     for g in (0..n).step_by(GROUP) {
         let size = GROUP.min(n - g);
         // A short group repeats its last controller (and drops the copies).
@@ -276,15 +277,29 @@ fn tile_body<const FMA: bool, L: Controllers>(
         let bounded = l.block_bounds(&p[..size], &mut bounds);
         if bounded {
             order.extend(bounds.iter().enumerate().map(|(b, &v)| (v, b * BLOCK)));
-            // Lowest bound first: the block holding the minimum usually
-            // comes first, and most others are then skipped.
-            order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
         } else {
             order.extend((0..bounds.len()).map(|b| (f64::NEG_INFINITY, b * BLOCK)));
         }
         let (mut gm, mut gat) = ([f64::INFINITY; GROUP], [0usize; GROUP]);
         let mut worst = f64::INFINITY;
-        for &(bound, start) in &order {
+        let screen = fd.screen.as_ref().filter(|_| rivals.is_some());
+        // The block minima of the blocks visited (for the screen).
+        visited.clear();
+        for next in 0..order.len() {
+            if bounded {
+                // Lowest bound first (selected as needed: the block holding
+                // the minimum usually comes first, and most others are then
+                // skipped, so that sorting them all cost more).
+                let first =
+                    |x: &(f64, usize), y: &(f64, usize)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
+                let low = order[next..]
+                    .iter()
+                    .enumerate()
+                    .min_by(|x, y| first(x.1, y.1))
+                    .map_or(0, |(low, _)| low);
+                order.swap(next, next + low);
+            }
+            let (bound, start) = order[next];
             if bound > worst {
                 // No controller of the group can go lower here, or later.
                 break;
@@ -304,50 +319,155 @@ fn tile_body<const FMA: bool, L: Controllers>(
                 }
             }
             worst = gm[..size].iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        }
-        for i in 0..size {
-            // The frequency within the winning block.
-            let start = gat[i];
-            let (mut best, mut v) = (start, f64::INFINITY);
-            for k in start..(start + BLOCK).min(nf) {
-                let x = L::value::<FMA>(l.at(fd, k), p[i]);
-                if x < v {
-                    (best, v) = (k, x);
-                }
+            if screen.is_some() {
+                visited.push((start, bm));
             }
-            m[g + i] = gm[i];
-            at[g + i] = best as u64;
         }
-        if let (Some(out), Some(screen)) = (rivals.as_deref_mut(), &fd.screen) {
-            let gains: [(f64, f64); GROUP] = std::array::from_fn(|i| l.gains(p[i]));
-            let most = |f: fn(&(f64, f64)) -> f64| gains.iter().map(f).fold(0.0, f64::max);
-            let (kp_most, ki_most) = (most(|g| g.0), most(|g| g.1));
-            let least_most = gm[..size].iter().copied().fold(0.0, f64::max);
-            let live = if size == GROUP {
-                u32::MAX
-            } else {
-                (1u32 << size) - 1
+        let gains: [(f64, f64); GROUP] = std::array::from_fn(|i| l.gains(p[i]));
+        let threshold = |b: usize, i: usize| match screen {
+            Some(s) => s.blocks[b].threshold(gm[i], gains[i].0, gains[i].1),
+            None => f64::NEG_INFINITY,
+        };
+        let lanes = |keep: &dyn Fn(usize) -> bool| {
+            (0..size).fold(0u32, |m, i| m | (u32::from(keep(i)) << i))
+        };
+        let group = Group {
+            fd,
+            l,
+            p: &p,
+            place: (g, size),
+            screen,
+        };
+        let t = |start: usize| std::array::from_fn(|i| threshold(start / BLOCK, i));
+        // Each winning block once, for all of its winners.
+        let (mut done, mut won) = (0u32, [usize::MAX; GROUP]);
+        while done != lanes(&|_| true) {
+            let first = (!done).trailing_zeros() as usize;
+            let (start, winners) = (gat[first], lanes(&|i| gat[i] == gat[first]));
+            done |= winners;
+            won[first] = start;
+            group.scan::<FMA>((start, winners), &t(start), rivals.as_deref_mut(), at);
+        }
+        m[g..g + size].copy_from_slice(&gm[..size]);
+        let (Some(out), Some(screen)) = (rivals.as_deref_mut(), screen) else {
+            continue;
+        };
+        // The other blocks that may hold rivals: by their block minima where
+        // they were visited, else by their bounds.
+        let most = |f: fn(&(f64, f64)) -> f64| gains.iter().map(f).fold(0.0, f64::max);
+        let (kp_most, ki_most) = (most(|g| g.0), most(|g| g.1));
+        let least_most = gm[..size].iter().copied().fold(0.0, f64::max);
+        visited.sort_unstable_by_key(|v| v.0);
+        let mut seen = visited.iter().peekable();
+        for (b, reach) in screen.blocks.iter().enumerate() {
+            let start = b * BLOCK;
+            let others = match seen.next_if(|v| v.0 == start) {
+                // Scanned above for every controller.
+                Some(_) if won.contains(&start) => 0,
+                Some((_, bm)) => lanes(&|i| bm[i] < threshold(b, i)),
+                None if bounded && bounds[b] >= reach.threshold(least_most, kp_most, ki_most) => 0,
+                None => lanes(&|_| true),
             };
-            for (b, reach) in screen.blocks.iter().enumerate() {
-                // No sample of the block below any controller's threshold.
-                if bounded && bounds[b] >= reach.threshold(least_most, kp_most, ki_most) {
-                    continue;
+            if others != 0 {
+                group.scan::<FMA>((start, 0), &t(start), Some(&mut *out), at);
+            }
+        }
+    }
+}
+
+/// A group of controllers, as `tile_body` scans it: its parameters, and
+/// where its first controller lies in the tile, with its size.
+struct Group<'a, L: Controllers> {
+    fd: &'a FrequencyData,
+    l: &'a L,
+    p: &'a [L::Param; GROUP],
+    place: (usize, usize),
+    screen: Option<&'a Screen>,
+}
+
+impl<L: Controllers> Group<'_, L> {
+    /// The group's samples at frequency k.
+    #[inline(always)]
+    fn samples<const FMA: bool>(&self, k: usize) -> [f64; GROUP] {
+        let f = self.l.at(self.fd, k);
+        let mut v = [0.0; GROUP];
+        for (v, &p) in v.iter_mut().zip(self.p) {
+            *v = L::value::<FMA>(f, p);
+        }
+        v
+    }
+
+    /// Scans the block at `start`: the frequency of the least sample of each
+    /// of its `winners` (the first, as in a scan in order), into `at`; beside
+    /// a delay, the rivals there, the local minima of the samples below `t`
+    /// (a neighbour across a long interval does not count), into `rivals`.
+    #[inline(always)]
+    fn scan<const FMA: bool>(
+        &self,
+        (start, winners): (usize, u32),
+        t: &[f64; GROUP],
+        rivals: Option<&mut Vec<(usize, usize)>>,
+        at: &mut [u64],
+    ) {
+        let (fd, screen, (g, size)) = (self.fd, self.screen, self.place);
+        let nf = fd.len();
+        let none = [f64::INFINITY; GROUP];
+        let (mut least, mut best) = (none, [start; GROUP]);
+        let mut left = if start > 0 {
+            self.samples::<FMA>(start - 1)
+        } else {
+            none
+        };
+        let mut here = self.samples::<FMA>(start);
+        let mut rivals = rivals.filter(|_| screen.is_some());
+        let mark = rivals.as_ref().map_or(0, |r| r.len());
+        for k in start..(start + BLOCK).min(nf) {
+            let right = if k + 1 < nf {
+                self.samples::<FMA>(k + 1)
+            } else {
+                none
+            };
+            for i in 0..GROUP {
+                (least[i], best[i]) = if here[i] < least[i] {
+                    (here[i], k)
+                } else {
+                    (least[i], best[i])
+                };
+            }
+            if let Some(out) = rivals.as_deref_mut() {
+                let long = |j: usize| screen.is_some_and(|s| s.long[j]);
+                let after_left = k > 0 && !long(k - 1);
+                let before_right = k + 1 < nf && !long(k);
+                // Branch-free across the lanes; mostly none.
+                let mut hit = [false; GROUP];
+                let mut any = false;
+                for i in 0..GROUP {
+                    hit[i] = (here[i] < t[i])
+                        & !(after_left & (left[i] < here[i]))
+                        & !(before_right & (right[i] < here[i]));
+                    any |= hit[i];
                 }
-                let t: [f64; GROUP] =
-                    std::array::from_fn(|i| reach.threshold(gm[i], gains[i].0, gains[i].1));
-                for k in b * BLOCK..((b + 1) * BLOCK).min(nf) {
-                    let f = l.at(fd, k);
-                    let mut below = 0u32;
-                    for i in 0..GROUP {
-                        below |= u32::from(L::value::<FMA>(f, p[i]) < t[i]) << i;
-                    }
-                    below &= live;
-                    while below != 0 {
-                        out.push((g + below.trailing_zeros() as usize, k));
-                        below &= below - 1;
-                    }
+                if any {
+                    out.extend((0..size).filter(|&i| hit[i]).map(|i| (g + i, k)));
                 }
             }
+            (left, here) = (here, right);
+        }
+        let winner = |i: usize| winners & (1 << i) != 0;
+        for i in (0..size).filter(|&i| winner(i)) {
+            at[g + i] = best[i] as u64;
+        }
+        // A winner's own minimum is no rival (refine_peak searches beside it).
+        if let Some(out) = rivals {
+            let mut kept = mark;
+            for r in mark..out.len() {
+                let (i, k) = (out[r].0 - g, out[r].1);
+                if !(winner(i) && k.abs_diff(best[i]) <= 1) {
+                    out[kept] = out[r];
+                    kept += 1;
+                }
+            }
+            out.truncate(kept);
         }
     }
 }

@@ -53,10 +53,12 @@ impl Reach {
 pub(crate) struct Screen {
     /// One per block of `BLOCK` frequencies.
     pub(crate) blocks: Vec<Reach>,
-    /// |L| <= a·|kp| + b·|ki| over the intervals longer than TURN (a bound
+    /// Whether each interval [ω_k, ω_k+1] is longer than TURN.
+    pub(crate) long: Vec<bool>,
+    /// |L| <= a·|kp| + b·|ki| over the long intervals (a bound
     /// |C(ω)| <= |kp| + |ki|/ω_a and |G| at most twice the larger end's);
     /// None when the grid has none.
-    long: Option<(f64, f64)>,
+    floor: Option<(f64, f64)>,
 }
 
 impl Screen {
@@ -96,21 +98,28 @@ impl Screen {
                 r
             })
             .collect();
-        let long = (0..n.saturating_sub(1))
-            .filter(|&k| tau * spacing(k) > TURN)
+        let long: Vec<bool> = (0..n.saturating_sub(1))
+            .map(|k| tau * spacing(k) > TURN)
+            .collect();
+        let floor = (0..n.saturating_sub(1))
+            .filter(|&k| long[k])
             .map(|k| {
                 let most = 2.0 * g[k].norm().max(g[k + 1].norm());
                 (most, most / w[k])
             })
             .reduce(|x, y| (x.0.max(y.0), x.1.max(y.1)));
-        Some(Screen { blocks, long })
+        Some(Screen {
+            blocks,
+            long,
+            floor,
+        })
     }
 
     /// Whether |1 + L| >= 1 - |L| stays at or above the cell's least
     /// |1 + L|², `least`, over every long interval (else the cell is
     /// covered interval by interval: `peak::cover`).
     pub(crate) fn floor_holds(&self, (kp, ki): (f64, f64), least: f64) -> bool {
-        self.long.is_none_or(|(a, b)| {
+        self.floor.is_none_or(|(a, b)| {
             let floor = 1.0 - (a * kp.abs() + b * ki.abs());
             floor > 0.0 && floor * floor >= least
         })
