@@ -472,37 +472,13 @@ impl<L: Controllers> Group<'_, L> {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,fma")]
-unsafe fn tile_avx512<L: Controllers>(
-    fd: &FrequencyData,
-    l: &L,
-    m: &mut [f64],
-    at: &mut [u64],
-    rivals: Option<&mut Vec<(usize, usize)>>,
-) {
-    tile_body::<true, L>(fd, l, m, at, rivals)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn tile_avx2<L: Controllers>(
-    fd: &FrequencyData,
-    l: &L,
-    m: &mut [f64],
-    at: &mut [u64],
-    rivals: Option<&mut Vec<(usize, usize)>>,
-) {
-    tile_body::<true, L>(fd, l, m, at, rivals)
-}
-
 /// For each controller of the tile (at most `TILE`): min over the grid of
 /// |1 + L|² and the index of the frequency where it is reached. With
 /// `rivals`, and beside a delay, also the (controller, frequency) samples
 /// that lie below their block's `screen::Reach::threshold` from the
 /// controller's minimum: the grid minima among them may hold a deeper dip.
 /// Dispatches at run time to AVX-512 or AVX2 builds of the loop (with FMA)
-/// when the CPU has them.
+/// when the CPU has them (`simd::widest_fma`).
 pub fn grid_minimum<L: Controllers>(
     fd: &FrequencyData,
     l: &L,
@@ -514,20 +490,16 @@ pub fn grid_minimum<L: Controllers>(
         l.len() <= TILE,
         "grid_minimum takes at most TILE controllers"
     );
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("fma") {
-            if std::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the features the function was compiled for are present.
-                return unsafe { tile_avx512(fd, l, m, at, rivals) };
+    crate::simd::widest_fma(
+        #[inline(always)]
+        |fma| {
+            if fma {
+                tile_body::<true, L>(fd, l, m, at, rivals)
+            } else {
+                tile_body::<false, L>(fd, l, m, at, rivals)
             }
-            if std::is_x86_feature_detected!("avx2") {
-                // SAFETY: as above.
-                return unsafe { tile_avx2(fd, l, m, at, rivals) };
-            }
-        }
-    }
-    tile_body::<false, L>(fd, l, m, at, rivals)
+        },
+    )
 }
 
 /// G(jω), dG/dω and d²G/dω² (d/dω = j d/ds), with the exact delay, and
