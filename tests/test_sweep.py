@@ -96,6 +96,24 @@ def test_best_is_admissible_and_beats_the_grid(swept):
     assert hinfpi.sensitivity_peak(plant, b.kp, b.ki, w=s.w)[0] == pytest.approx(b.J, rel=1e-12)
 
 
+def test_best_stays_beside_its_grid_point():
+    # Nelder-Mead walked from the grid's best to kp = 2e-12, ki = 1e-13
+    # (J = 1.0000000000016 for 1.955 on the grid) on 26 of 40 such grids.
+    plant = hinfpi.examples.cstr()
+    x0, x1, y0, y1 = hinfpi.region(plant, 0.0).bounds
+    rng = np.random.default_rng(1)
+    for _ in range(12):
+        kp, ki = np.sort(rng.uniform(x0, x1, 2)), np.sort(rng.uniform(y0, y1, 2))
+        b = hinfpi.sweep(plant, kp, ki).best
+        if b is None:
+            continue
+        assert abs(b.kp - b.grid_kp) <= np.diff(kp)[0] * (1 + 1e-9)
+        assert abs(b.ki - b.grid_ki) <= np.diff(ki)[0] * (1 + 1e-9)
+        assert b.J <= b.grid_J
+        w = hinfpi.frequency_grid(plant, b.kp, b.ki)
+        assert b.J == pytest.approx(dense_j(plant, b.kp, b.ki, w[0], w[-1], n=200_000), rel=1e-8)
+
+
 def test_band_limited_sweep():
     plant = hinfpi.examples.cstr()
     kp, ki = np.linspace(0.2, 1.0, 9), np.linspace(0.01, 0.05, 7)

@@ -29,7 +29,8 @@ class SweepBest:
     Attributes
     ----------
     kp, ki, J, w_peak : float
-        Refined off the grid (Nelder–Mead on J, kept inside the D-region).
+        Refined off the grid (Nelder–Mead on J, kept inside the D-region and
+        within one grid step of the best grid point in kp and in ki).
     grid_kp, grid_ki, grid_J : float
         The best grid point it started from.
     """
@@ -144,13 +145,21 @@ def _refine_best(
     objective: Callable[[float, float], float], start: tuple, steps: tuple
 ) -> tuple[float, float]:
     """Nelder–Mead on ``objective(kp, ki)`` (J, inf off the D-region) from
-    the best grid point, in grid-step units."""
+    the best grid point, in grid-step units, kept within one step of it: J
+    falls towards 1 as the gains fall to 0, and an unbounded search walked
+    there (J = 1.0000000000016 at kp = 2e-12 for 1.955 on the grid)."""
     from scipy.optimize import minimize
 
     (kp0, ki0), (dkp, dki) = start, steps
+
+    def near(x: NDArray[np.float64]) -> float:
+        if max(abs(x[0]), abs(x[1])) > 1.0:
+            return math.inf
+        return objective(kp0 + x[0] * dkp, ki0 + x[1] * dki)
+
     simplex = np.array([[0.0, 0.0], [0.5, 0.0], [0.0, 0.5]])
     r = minimize(
-        lambda x: objective(kp0 + x[0] * dkp, ki0 + x[1] * dki),
+        near,
         np.zeros(2),
         method="Nelder-Mead",
         options={"initial_simplex": simplex, "xatol": 1e-6, "fatol": 1e-12, "maxiter": 400},
