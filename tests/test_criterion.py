@@ -233,6 +233,21 @@ def test_a_dip_the_grid_samples_high_is_found(num, den, delay, kp, ki):
     assert j == pytest.approx(ref, rel=1e-8)
 
 
+def test_a_given_grid_does_not_step_over_a_resonance():
+    # An 8-point grid stepped over a resonance (zeta = 0.0065 beside a delay
+    # of 26 s): J 4.91 for 13.19, in sensitivity_peak and in sweep alike.
+    den = np.polymul(np.polymul([5.5869, 1.0], [1.8593, 0.017843, 1.0]), [0.12737, 1.0])
+    plant = hinfpi.Plant([4.3983e5], den, 26.026)
+    kp, ki = -1.3596836575129396e-06, 2.638476218511312e-08
+    w = np.geomspace(5.914762821235392e-4, 3.9417493104857777, 8)
+    ref = dense_j(plant, kp, ki, w[0], w[-1])
+    j, _ = hinfpi.sensitivity_peak(plant, kp, ki, w=w)
+    assert j == pytest.approx(ref, rel=1e-8)
+    s = hinfpi.sweep(plant, [kp, 0.9999 * kp], [ki, 1.0001 * ki], w=w)
+    assert s.J[0, 0] == pytest.approx(ref, rel=1e-8)
+    assert set(w) <= set(s.w) and len(s.w) > len(w)
+
+
 def test_a_coarse_grid_beside_a_delay_still_gives_the_sup():
     plant = hinfpi.Plant.fopdt(1.0, 0.5, 5.0)
     j, _ = hinfpi.sensitivity_peak(plant, 0.3, 0.05, w=[0.1, 0.4, 3.0])

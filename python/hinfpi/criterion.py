@@ -106,12 +106,7 @@ def frequency_grid(
         top = min(strong[-1] if len(strong) else w_hi, w_hi)
         step = math.pi / (8.0 * plant.delay)
         parts.append(np.arange(step, top, step)[:20000])
-    for r in roots:
-        wn = abs(r)
-        if wn > 0 and -r.real < 0.3 * wn and r.imag != 0:
-            zeta = -r.real / wn
-            width = 6.0 * max(abs(zeta), 1e-4) * wn
-            parts.append(np.linspace(max(wn - width, w_lo), wn + width, 101))
+    parts.extend(_resonances(roots, w_lo))
     if math.isfinite(w1):
         parts.append(np.array([w1]))
     w = np.unique(np.concatenate(parts))
@@ -133,6 +128,35 @@ class FamilyPeak(NamedTuple):
     J: NDArray[np.float64]
     w_peak: NDArray[np.float64]
     member: NDArray[np.intp]
+
+
+def _resonances(roots: NDArray[np.complex128], low: float) -> list[NDArray[np.float64]]:
+    """101 points across each lightly damped (ζ < 0.3) pole or zero,
+    ``ω_n (1 ± 6ζ)`` (from ``low`` up), so that sharp resonances are never
+    stepped over."""
+    out = []
+    for r in roots:
+        wn = abs(r)
+        if wn > 0 and -r.real < 0.3 * wn and r.imag != 0:
+            zeta = -r.real / wn
+            width = 6.0 * max(abs(zeta), 1e-4) * wn
+            out.append(np.linspace(max(wn - width, low), wn + width, 101))
+    return out
+
+
+def given_grid(plant: Plant, w: ArrayLike) -> NDArray[np.float64]:
+    """A grid the user gave, with :func:`frequency_grid`'s points across
+    each lightly damped pole or zero inside its span added: the peak's
+    refinement, and beside a delay the bounds between its points, take the
+    grid to resolve the rational part (an 8-point grid stepped over a
+    resonance at ζ = 0.0065: J 4.91 for 13.19, hostile finding). A grid the
+    core would refuse (not increasing, not finite) is passed on as it is,
+    for its error."""
+    g = np.ascontiguousarray(finite_array(w, "w").ravel())
+    if not (len(g) and g[0] > 0 and np.all(np.diff(g) > 0)):
+        return g
+    extra = [x[(x > g[0]) & (x < g[-1])] for x in _resonances(plant_frequencies(plant)[0], g[0])]
+    return np.unique(np.concatenate([g, *extra])) if extra else g
 
 
 def sensitivity_peak(
@@ -157,8 +181,10 @@ def sensitivity_peak(
         Upper edge of the band; ``inf`` gives Ms = ‖S‖∞.
     w : array_like, optional
         Frequency grid for locating the peak (increasing, ``<= w1``);
-        default :func:`frequency_grid`. For a family, one grid for every
-        member or a sequence of grids, one per member.
+        default :func:`frequency_grid`. A given grid gets that function's
+        points across each lightly damped pole or zero inside its span. For
+        a family, one grid for every member or a sequence of grids, one per
+        member.
 
     Returns
     -------
@@ -173,11 +199,7 @@ def sensitivity_peak(
     plant = check_plant(plant)
     w1 = check_w1(w1, plant)
     p, i, shape = gain_pair(*gains(kp, ki))
-    grid = (
-        frequency_grid(plant, p, i, w1=w1)
-        if w is None
-        else np.ascontiguousarray(finite_array(w, "w").ravel())
-    )
+    grid = frequency_grid(plant, p, i, w1=w1) if w is None else given_grid(plant, w)
     j, wp = plant._core.sensitivity_peak((grid, w1), p, i)
     return j.reshape(shape), wp.reshape(shape)
 

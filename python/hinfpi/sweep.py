@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import finite_array
 from ._json import dumps, jsonable
 from .checks import check_plant, check_spec, check_w1
-from .criterion import frequency_grid, member_grids, sensitivity_peak
+from .criterion import frequency_grid, given_grid, member_grids, sensitivity_peak
 from .errors import ArgumentError
 from .family import Family, members
 from .plant import Plant
@@ -205,7 +205,7 @@ def grid_maps(
             corners_i = np.array([ki[0], ki[0], ki[-1], ki[-1]])
             g = frequency_grid(p, corners_p, corners_i, w1=w1)
         else:
-            g = np.ascontiguousarray(finite_array(g, "w").ravel())
+            g = given_grid(p, g)
         j, wp, _, ok = p._core.sweep((g, w1), (sigma, zeta), kp, ki, False)
         maps.append([x.reshape(shape) for x in (j, wp, ok)])
         grids.append(g)
@@ -262,7 +262,9 @@ def sweep(
         Band edge of J.
     w : array_like, optional
         Frequency grid; default :func:`hinfpi.frequency_grid` over the
-        grid's controllers (see there for how it is chosen), per member.
+        grid's controllers (see there for how it is chosen), per member. A
+        given grid gets that function's points across each lightly damped
+        pole or zero inside its span (``Sweep.w`` is the grid used).
 
     Notes
     -----
