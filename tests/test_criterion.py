@@ -248,6 +248,28 @@ def test_a_given_grid_does_not_step_over_a_resonance():
     assert set(w) <= set(s.w) and len(s.w) > len(w)
 
 
+def test_a_given_grid_reaches_the_band_edge():
+    # The grid stopped short of w1, where |S| peaks: J = 0.94 for 1.7156.
+    plant = hinfpi.Plant.fopdt(1.0, 1.0, 1.0)
+    kp, ki, w = 1.12019, 1.47501, [0.56091, 0.80146]
+    ref = numpy_s(plant, kp, ki, np.linspace(1e-3, 1.0, 200_001)).max()
+    j, wp = hinfpi.sensitivity_peak(plant, kp, ki, w1=1.0, w=w)
+    assert j == pytest.approx(ref, rel=1e-9) and wp == 1.0
+    s = hinfpi.sweep(plant, [kp, 1.2], [1.4, ki], w1=1.0, w=w)
+    assert s.J[1, 0] == pytest.approx(ref, rel=1e-9)
+
+
+def test_a_huge_gain_does_not_build_a_huge_grid():
+    # np.arange over the delay's turns up to a top set by kp = 1e9: 379 GiB
+    # asked for before the cut (kp = 1e7: 13 s and 3.9 GB for a 2 x 2 map).
+    plant = hinfpi.Plant.fopdt(1.0, 1.0, 1.0)
+    w = hinfpi.frequency_grid(plant, [0.0, 1e9], [0.0, 1.0])
+    assert len(w) < 30_000
+    s = hinfpi.sweep(plant, [0.0, 1e9], [0.0, 1.0])
+    j, _ = hinfpi.sensitivity_peak(plant, 0.0, 1.0)
+    assert s.J[1, 0] == pytest.approx(float(j), rel=1e-12)
+
+
 def test_a_coarse_grid_beside_a_delay_still_gives_the_sup():
     plant = hinfpi.Plant.fopdt(1.0, 0.5, 5.0)
     j, _ = hinfpi.sensitivity_peak(plant, 0.3, 0.05, w=[0.1, 0.4, 3.0])

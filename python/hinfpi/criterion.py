@@ -105,7 +105,10 @@ def frequency_grid(
         strong = probe[bound > 0.05]
         top = min(strong[-1] if len(strong) else w_hi, w_hi)
         step = math.pi / (8.0 * plant.delay)
-        parts.append(np.arange(step, top, step)[:20000])
+        # Counted first: a huge gain puts top far out (kp = 1e9: a 379 GiB
+        # arange before the cut; hostile finding).
+        count = int(min(20000.0, top // step))
+        parts.append(step * np.arange(1, count + 1))
     parts.extend(_resonances(roots, w_lo))
     if math.isfinite(w1):
         parts.append(np.array([w1]))
@@ -144,18 +147,22 @@ def _resonances(roots: NDArray[np.complex128], low: float) -> list[NDArray[np.fl
     return out
 
 
-def given_grid(plant: Plant, w: ArrayLike) -> NDArray[np.float64]:
+def given_grid(plant: Plant, w: ArrayLike, w1: float = math.inf) -> NDArray[np.float64]:
     """A grid the user gave, with :func:`frequency_grid`'s points across
-    each lightly damped pole or zero inside its span added: the peak's
+    each lightly damped pole or zero inside its span added (the peak's
     refinement, and beside a delay the bounds between its points, take the
-    grid to resolve the rational part (an 8-point grid stepped over a
-    resonance at ζ = 0.0065: J 4.91 for 13.19, hostile finding). A grid the
-    core would refuse (not increasing, not finite) is passed on as it is,
-    for its error."""
+    grid to resolve the rational part: an 8-point grid stepped over a
+    resonance at ζ = 0.0065, J 4.91 for 13.19, hostile finding), and the
+    band's edge ``w1`` when finite (J = 0.94 for 1.72 at w1 on a grid that
+    stopped short of it). A grid the core would refuse (not increasing,
+    not finite, past ``w1``) is passed on as it is, for its error."""
     g = np.ascontiguousarray(finite_array(w, "w").ravel())
-    if not (len(g) and g[0] > 0 and np.all(np.diff(g) > 0)):
+    if not (len(g) and g[0] > 0 and np.all(np.diff(g) > 0) and g[-1] <= w1):
         return g
-    extra = [x[(x > g[0]) & (x < g[-1])] for x in _resonances(plant_frequencies(plant)[0], g[0])]
+    roots = plant_frequencies(plant)[0]
+    extra = [x[(x > g[0]) & (x < g[-1])] for x in _resonances(roots, g[0])]
+    if math.isfinite(w1) and g[-1] < w1:
+        extra.append(np.array([w1]))
     return np.unique(np.concatenate([g, *extra])) if extra else g
 
 
@@ -182,9 +189,10 @@ def sensitivity_peak(
     w : array_like, optional
         Frequency grid for locating the peak (increasing, ``<= w1``);
         default :func:`frequency_grid`. A given grid gets that function's
-        points across each lightly damped pole or zero inside its span. For
-        a family, one grid for every member or a sequence of grids, one per
-        member.
+        points across each lightly damped pole or zero inside its span, and
+        ``w1`` when finite; the peak is located over that span (a grid must
+        reach where it may lie). For a family, one grid for every member or
+        a sequence of grids, one per member.
 
     Returns
     -------
@@ -199,7 +207,7 @@ def sensitivity_peak(
     plant = check_plant(plant)
     w1 = check_w1(w1, plant)
     p, i, shape = gain_pair(*gains(kp, ki))
-    grid = frequency_grid(plant, p, i, w1=w1) if w is None else given_grid(plant, w)
+    grid = frequency_grid(plant, p, i, w1=w1) if w is None else given_grid(plant, w, w1)
     j, wp = plant._core.sensitivity_peak((grid, w1), p, i)
     return j.reshape(shape), wp.reshape(shape)
 

@@ -205,7 +205,7 @@ def grid_maps(
             corners_i = np.array([ki[0], ki[0], ki[-1], ki[-1]])
             g = frequency_grid(p, corners_p, corners_i, w1=w1)
         else:
-            g = given_grid(p, g)
+            g = given_grid(p, g, w1)
         j, wp, _, ok = p._core.sweep((g, w1), (sigma, zeta), kp, ki, False)
         maps.append([x.reshape(shape) for x in (j, wp, ok)])
         grids.append(g)
@@ -264,7 +264,8 @@ def sweep(
         Frequency grid; default :func:`hinfpi.frequency_grid` over the
         grid's controllers (see there for how it is chosen), per member. A
         given grid gets that function's points across each lightly damped
-        pole or zero inside its span (``Sweep.w`` is the grid used).
+        pole or zero inside its span, and ``w1`` when finite (``Sweep.w`` is
+        the grid used).
 
     Notes
     -----
