@@ -210,18 +210,21 @@ impl CorePlant {
     }
 
     /// J = sup |S(jω)| over the band (0, w1] and its frequency, per (kp[i], ki[i]),
-    /// located on the grid `w` and refined.
+    /// located on the grid `w` and refined; beside a delay every interval
+    /// bounded (`cover`), or as a map's cells are.
+    #[pyo3(signature = (band, kp, ki, cover = true))]
     fn sensitivity_peak<'py>(
         &self,
         py: Python<'py>,
         band: Band<'py>,
         kp: Array<'py>,
         ki: Array<'py>,
+        cover: bool,
     ) -> PyResult<ArrayPair<'py>> {
         let (kp, ki) = gains(&kp, &ki)?;
         let (w, w1) = (slice(&band.0, "w")?, band.1);
         let (j, wp) = run(py, || {
-            crate::sweep::sensitivity_peak(&self.0, kp, ki, w, w1)
+            crate::sweep::sensitivity_peak(&self.0, (kp, ki), w, w1, cover)
         })?;
         Ok((PyArray1::from_vec(py, j), PyArray1::from_vec(py, wp)))
     }

@@ -364,15 +364,19 @@ pub fn sweep(
     Ok(out)
 }
 
-/// J = sup |S(jω)| over the band and the frequency of the peak, per (kp, ki) pair.
+/// J = sup |S(jω)| over the band and the frequency of the peak, per (kp, ki)
+/// pair: beside a delay, with every interval of the grid bounded (`cover`:
+/// pairs reported one by one), or as a map's cells are (the screen: points
+/// on a map's contours, at a twentieth of the cost).
 pub fn sensitivity_peak(
     plant: &Prepared,
-    kp: &[f64],
-    ki: &[f64],
+    (kp, ki): (&[f64], &[f64]),
     w: &[f64],
     w1: f64,
+    cover: bool,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
-    let peaks = Peaks::new(plant, w, w1, Guard::Cover)?;
+    let guard = if cover { Guard::Cover } else { Guard::Rivals };
+    let peaks = Peaks::new(plant, w, w1, guard)?;
     let stab = Stability::new(plant)?;
     let stable = stab.mask(plant, kp, ki)?;
     let (mut j, mut w_peak) = (vec![0.0; kp.len()], vec![0.0; kp.len()]);
@@ -430,9 +434,12 @@ mod tests {
                 }
             }
             assert!(want.len() > 300, "{} stable cells", want.len());
-            let (j, _) = sensitivity_peak(&p, &pk, &pi, &w, f64::INFINITY).unwrap();
-            for (n, (&a, &b)) in want.iter().zip(&j).enumerate() {
-                assert!((a - b).abs() <= 1e-9 * b, "{} {}: {a} {b}", pk[n], pi[n]);
+            // The same pairs screened as a map's cells are, too.
+            for cover in [true, false] {
+                let (j, _) = sensitivity_peak(&p, (&pk, &pi), &w, f64::INFINITY, cover).unwrap();
+                for (n, (&a, &b)) in want.iter().zip(&j).enumerate() {
+                    assert!((a - b).abs() <= 1e-9 * b, "{} {}: {a} {b}", pk[n], pi[n]);
+                }
             }
         }
     }

@@ -588,5 +588,9 @@ def _iso_points(
 
 
 def _j_capped(plant: Plant, xy: NDArray, w1: float, w: NDArray, big: float) -> NDArray[np.float64]:
-    """J at each point, capped at `big` (`big` where the loop is unstable)."""
-    return np.minimum(sensitivity_peak(plant, xy[:, 0], xy[:, 1], w1=w1, w=w)[0], big)
+    """J at each point, capped at `big` (`big` where the loop is unstable),
+    on the map's grid `w` and as its cells take it (beside a delay, the
+    screen of rival dips rather than the cover of every interval: a
+    twentieth of the cost, and the contour's J is the map's)."""
+    kp, ki = (np.ascontiguousarray(xy[:, k], dtype=float) for k in (0, 1))
+    return np.minimum(plant._core.sensitivity_peak((w, w1), kp, ki, False)[0], big)
