@@ -445,11 +445,10 @@ pub fn cover(
     }
 }
 
-/// A map cell's peak (J, ω), `found` from its grid minimum, once the
-/// sample at index `k` that `screen` flagged is weighed: where it is a local
-/// minimum of the samples (a neighbour across an interval longer than TURN,
-/// which the screen's floor bounds, does not count), its dip is refined as
-/// the grid minimum's was (`refine_peak`), and the higher |S| kept.
+/// A map cell's peak (J, ω), `found` from its grid minimum, once its rival
+/// at grid index `k` is weighed (a local minimum of the samples that the
+/// kernel's screen handed on): its dip is refined as the grid minimum's
+/// was (`refine_peak`), and the higher |S| kept.
 pub fn rival(
     plant: &Plant,
     fd: &FrequencyData,
@@ -458,13 +457,7 @@ pub fn rival(
     k: usize,
     found: (f64, f64),
 ) -> (f64, f64) {
-    let v = |k: usize| grid_value_slope(fd, (kp, ki), k).0;
-    let here = v(k);
-    let short = |a: usize, b: usize| plant.delay() * (fd.w[b] - fd.w[a]) <= TURN;
-    let lower = |n: usize| short(k.min(n), k.max(n)) && v(n) < here;
-    if (k > 0 && lower(k - 1)) || (k + 1 < fd.len() && lower(k + 1)) {
-        return found;
-    }
+    let here = grid_value_slope(fd, (kp, ki), k).0;
     let other = refine_peak(plant, fd, kp, ki, k, here, w1);
     if other.0 > found.0 {
         other
