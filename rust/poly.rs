@@ -46,6 +46,20 @@ pub fn eval_with_derivative(p: &[f64], s: C) -> (C, C) {
     (v, d)
 }
 
+/// `eval_with_derivative` at K points, their chains interleaved.
+#[inline(always)]
+pub fn eval_with_derivative_many<const K: usize>(p: &[f64], s: [C; K]) -> ([C; K], [C; K]) {
+    let mut v = [C::new(0.0, 0.0); K];
+    let mut d = [C::new(0.0, 0.0); K];
+    for &c in p {
+        for k in 0..K {
+            d[k] = d[k] * s[k] + v[k];
+            v[k] = v[k] * s[k] + c;
+        }
+    }
+    (v, d)
+}
+
 /// p(s), p'(s) and p''(s) together.
 #[inline]
 pub fn eval_with_derivatives2(p: &[f64], s: C) -> (C, C, C) {
@@ -238,26 +252,36 @@ fn polish(q: &[f64], z: &mut [C]) -> bool {
     }
     let w = &mut buf[..z.len()];
     w.copy_from_slice(z);
-    for r in w.iter_mut() {
-        let mut settled = false;
+    // Four roots at a time: one Horner chain waits on each multiply, four
+    // interleave (each root takes the same steps as on its own).
+    for group in w.chunks_mut(4) {
+        let mut settled = [false; 4];
+        settled[group.len()..].fill(true);
         // Six steps: a start a few per cent off (the last stable neighbour
         // of a sweep, across an unstable gap) converges in five, where
         // four sent one warm start in eight to Aberth.
         for _ in 0..6 {
-            let (v, dv) = eval_with_derivative(q, *r);
-            let step = v * recip(dv);
-            if !step.is_finite() {
-                return false;
+            let at: [C; 4] = std::array::from_fn(|k| group.get(k).copied().unwrap_or_default());
+            let (v, dv) = eval_with_derivative_many(q, at);
+            for (k, r) in group.iter_mut().enumerate() {
+                if settled[k] {
+                    continue;
+                }
+                let step = v[k] * recip(dv[k]);
+                if !step.is_finite() {
+                    return false;
+                }
+                *r -= step;
+                // After a step of 1e-9 a simple root is at rounding level
+                // (quadratic convergence); a double one is as good as it
+                // can be (eps^(1/2)).
+                settled[k] = step.norm_sqr() <= 1e-18 * r.norm_sqr();
             }
-            *r -= step;
-            // After a step of 1e-9 a simple root is at rounding level (quadratic
-            // convergence); a double one is as good as it can be (eps^(1/2)).
-            if step.norm_sqr() <= 1e-18 * r.norm_sqr() {
-                settled = true;
+            if settled.iter().all(|&s| s) {
                 break;
             }
         }
-        if !settled {
+        if !settled.iter().all(|&s| s) {
             return false;
         }
     }

@@ -1410,7 +1410,7 @@ impl Simulator<'_> {
 
 /// The fastest closed-loop root that shapes the responses: the largest
 /// modulus, times min(1, residue)^(1/6) (see ANGLE) and, with a delay, its
-/// life (`life`), among the roots whose residue in the reference or the
+/// life (`life6`), among the roots whose residue in the reference or the
 /// load step exceeds RESIDUE (a mode below that cannot move a measure; a
 /// stiff plant pole's is tiny) and, with a delay, below 2·PADE_ORDER/delay,
 /// where the Padé model's roots are the loop's (beyond, the chain of delay
@@ -1425,15 +1425,18 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
     } else {
         f64::INFINITY
     };
+    // In sixth powers (speed⁶ = |z|⁶ · life⁶ · residue), one root taken at
+    // the end: this runs for every controller, and libm's hypot and powf
+    // per root cost more than the roots themselves.
     // Fastest first (modulus times life): a root no faster than the best
     // so far cannot beat it (its residue weight is at most 1), so most
     // residues are never needed.
     let mut fast: Vec<(f64, C)> = roots
         .iter()
-        .filter(|z| z.norm() <= top && z.norm() > 0.0)
+        .filter(|z| z.norm_sqr() <= top * top && z.norm_sqr() > 0.0)
         .map(|&z| {
             let z = refined(z, loop_, plant, (kp, ki));
-            (z.norm() * life(z, plant), z)
+            (z.norm_sqr().powi(3) * life6(z, plant), z)
         })
         .collect();
     fast.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -1451,51 +1454,51 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
             let load = open / slope;
             (load, load * (z * kp + ki) / z)
         };
-        let r = load.norm() + reference.norm();
+        let r = load.norm_sqr().sqrt() + reference.norm_sqr().sqrt();
         if r > RESIDUE {
-            best = f64::max(best, m * r.min(1.0).powf(1.0 / 6.0));
+            best = f64::max(best, m * r.min(1.0));
         }
     }
-    best
+    best.powf(1.0 / 6.0)
 }
 
 /// A long-lived root of the Padé model, refined by Newton on the loop's
 /// own characteristic function: the model's real parts are poor for a
-/// lightly damped mode (-8.9e-3 for -1.03e-3, hostile finding), and `life`
+/// lightly damped mode (-8.9e-3 for -1.03e-3, hostile finding), and `life6`
 /// weighs by them. Kept as it was where Newton does not settle near it.
 fn refined(z: C, loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, f64)) -> C {
-    if life(z, plant) == 1.0 {
+    if life6(z, plant) == 1.0 {
         return z;
     }
     let mut s = z;
     for _ in 0..8 {
         let (v, d) = loop_.eval_with_derivative(s, kp, ki);
         let step = v / d;
-        if !step.is_finite() || (s - step - z).norm() > 0.1 * z.norm() {
+        if !step.is_finite() || (s - step - z).norm_sqr() > 0.01 * z.norm_sqr() {
             return z;
         }
         s -= step;
-        if step.norm() <= 1e-10 * s.norm() {
+        if step.norm_sqr() <= 1e-20 * s.norm_sqr() {
             return s;
         }
     }
     z
 }
 
-/// With a delay a root's weight for the step: DELAY_ANGLE counts on the
-/// fast roots dying within a few radians (the chain of delay roots,
-/// |z|/|Re z| ≲ 2), while a mode's interpolation error builds up over the
-/// |z|/|Re z| radians it lives, so a longer-lived one is weighted by
-/// (|z|/(2|Re z|))^(1/6), up to DELAY_ANGLE/ANGLE: never coarser than a
-/// loop without a delay takes (a mode at 3.3 rad/s beside a 1.5 s delay,
-/// |z|/|Re z| = 3200, at 0.75 rad per step: overshoot 1.8e-5 and IAE
-/// 1.3e-4 off, hostile finding).
-fn life(z: C, plant: &Plant) -> f64 {
+/// With a delay a root's weight for the step, to the sixth power:
+/// DELAY_ANGLE counts on the fast roots dying within a few radians (the
+/// chain of delay roots, |z|/|Re z| ≲ 2), while a mode's interpolation
+/// error builds up over the |z|/|Re z| radians it lives, so a longer-lived
+/// one is weighted by (|z|/(2|Re z|))^(1/6), up to DELAY_ANGLE/ANGLE: never
+/// coarser than a loop without a delay takes (a mode at 3.3 rad/s beside a
+/// 1.5 s delay, |z|/|Re z| = 3200, at 0.75 rad per step: overshoot 1.8e-5
+/// and IAE 1.3e-4 off, hostile finding).
+fn life6(z: C, plant: &Plant) -> f64 {
     if !plant.has_delay() {
         return 1.0;
     }
-    let radians = z.norm() / (2.0 * z.re.abs());
-    radians.max(1.0).powf(1.0 / 6.0).min(DELAY_ANGLE / ANGLE)
+    let radians = z.norm_sqr().sqrt() / (2.0 * z.re.abs());
+    radians.max(1.0).min((DELAY_ANGLE / ANGLE).powi(6))
 }
 
 /// The highest frequency where the loop gain (|kp| + |ki|/ω)|G(jω)| still
