@@ -125,6 +125,18 @@ impl Quintic {
         self.0.iter().rev().fold(0.0, |acc, c| acc * t + c)
     }
 
+    /// `at` and `slope` together, by Horner: the two chains interleave.
+    #[inline(always)]
+    fn value_slope(&self, t: f64) -> (f64, f64) {
+        let c = &self.0;
+        let (mut v, mut d) = (c[5], 0.0);
+        for k in (0..5).rev() {
+            d = d * t + v;
+            v = v * t + c[k];
+        }
+        (v, d)
+    }
+
     /// d/dθ of `at`.
     fn slope(&self, t: f64) -> f64 {
         (1..6)
@@ -156,7 +168,7 @@ impl Quintic {
         let positive = f_lo > 0.0;
         let mut t = lo + (hi - lo) * f_lo / (f_lo - f_hi);
         for _ in 0..ROOT_ITERATIONS {
-            let f = self.at(t);
+            let (f, slope) = self.value_slope(t);
             if f == 0.0 {
                 return t;
             }
@@ -165,7 +177,7 @@ impl Quintic {
             } else {
                 hi = t;
             }
-            let step = t - f / self.slope(t);
+            let step = t - f / slope;
             let next = if step > lo && step < hi {
                 step
             } else {
@@ -461,43 +473,88 @@ impl<const L: usize> Signal<L> {
         ]
     }
 
-    /// ∫|y - fin| over each lane's steps (see `Seg::abs_integral`). Steps
-    /// of one sign take the closed form, across the lanes and without a
-    /// branch, so the loop vectorises; the few with a sign change follow,
-    /// lane by lane.
+    /// The trackers' pass over the chunk's steps, about `fin`, for a crest
+    /// of y or of |y| (MAGNITUDE): every step's bounds and ∫|y - fin| in
+    /// one loop across the lanes, without a branch, so it vectorises; what
+    /// needs a step's quintic is left for the few steps that may need it
+    /// (see `Scan`).
     #[inline(always)]
-    fn abs_integral(&self, k0: usize, h: f64, fin: [f64; L], len: [usize; L]) -> [f64; L] {
+    fn scan<const MAGNITUDE: bool>(
+        &self,
+        h: f64,
+        fin: [f64; L],
+        len: [usize; L],
+        out: &mut Scan<L>,
+    ) {
         let [y, right, left, right2, left2] = self.views();
-        let h2 = h * h;
-        let (mut sums, mut crossing) = ([0.0; L], [0.0; L]);
+        let n = y.len();
+        let (h2, slope, curve) = (h * h, 0.2 * h, 0.0175 * h * h);
         let end = len.map(|n| n as f64);
-        // Blocks of 64 steps: the steps with a sign change are marked in
-        // each lane's bits of the block, and taken after it.
-        for start in (1..y.len()).step_by(64) {
-            let stop = y.len().min(start + 64);
+        let none = f64::NEG_INFINITY;
+        out.clear();
+        // Locals, so they stay in registers.
+        let mut best = [none; L];
+        let mut sums = [0.0; L];
+        for l in 0..L {
+            if len[l] > 0 {
+                best[l] = crest::<MAGNITUDE>(y[0][l]);
+            }
+        }
+        for start in (1..n).step_by(BLOCK) {
+            let stop = n.min(start + BLOCK);
+            let (mut top, mut away, mut turn) = ([none; L], [none; L], [none; L]);
             let mut marks = [0u64; L];
+            let shift = (start - 1) % 64;
             for j in start..stop {
                 let (y0, d0, e0) = (&y[j - 1], &right[j - 1], &right2[j - 1]);
                 let (y1, d1, e1) = (&y[j], &left[j], &left2[j]);
-                let (at, bit) = (j as f64, (j - start) as u64);
+                let (at, bit) = (j as f64, (j - start + shift) as u64);
                 for l in 0..L {
-                    let (a, b) = (y0[l] - fin[l], y1[l] - fin[l]);
-                    let i = integral([a, h * d0[l], h2 * e0[l], h2 * e1[l], h * d1[l], b]);
                     let valid = at < end[l];
+                    let (a, b) = (y0[l] - fin[l], y1[l] - fin[l]);
+                    let (sd, se) = (d0[l].abs() + d1[l].abs(), e0[l].abs() + e1[l].abs());
+                    let (aa, bb) = (a.abs(), b.abs());
+                    let bound = if aa > bb { aa } else { bb } + slope * sd + curve * se;
+                    let c = crest_bound::<MAGNITUDE>(y0[l], y1[l], sd, se, slope, curve);
+                    let p1 = crest::<MAGNITUDE>(y1[l]);
+                    let turning = valid & (d0[l] * d1[l] < 0.0);
+                    top[l] = pick(valid & (c > top[l]), c, top[l]);
+                    away[l] = pick(valid & (bb > away[l]), bb, away[l]);
+                    turn[l] = pick(turning & (bound > turn[l]), bound, turn[l]);
+                    best[l] = pick(valid & (p1 > best[l]), p1, best[l]);
+                    let i = integral([a, h * d0[l], h2 * e0[l], h2 * e1[l], h * d1[l], b]);
                     sums[l] += pick((a * b > 0.0) & valid, (h * i).abs(), 0.0);
                     marks[l] |= u64::from((a * b <= 0.0) & valid) << bit;
                 }
             }
-            for l in 0..L {
-                let mut bits = marks[l];
-                while bits != 0 {
-                    let j = start + bits.trailing_zeros() as usize;
-                    crossing[l] += self.seg(j, k0, h, l).shifted(fin[l]).abs_integral();
-                    bits &= bits - 1;
+            out.top.push(top);
+            out.away.push(away);
+            out.turn.push(turn);
+            if shift == 0 {
+                out.marks.push(marks);
+            } else {
+                let last = out.marks.last_mut().expect("a word per 64 steps");
+                for l in 0..L {
+                    last[l] |= marks[l];
                 }
             }
         }
-        std::array::from_fn(|l| sums[l] + crossing[l])
+        (out.best, out.sums) = (best, sums);
+    }
+
+    /// ∫|y - fin| over the steps of lane l the scan marked (a sign change
+    /// between their ends), each on its quintic (`Seg::abs_integral`).
+    fn crossings(&self, k0: usize, h: f64, fin: f64, l: usize, scan: &Scan<L>) -> f64 {
+        let mut sum = 0.0;
+        for (w, word) in scan.marks.iter().enumerate() {
+            let mut bits = word[l];
+            while bits != 0 {
+                let j = 1 + 64 * w + bits.trailing_zeros() as usize;
+                sum += self.seg(j, k0, h, l).shifted(fin).abs_integral();
+                bits &= bits - 1;
+            }
+        }
+        sum
     }
 
     /// Lane l's step j, from sample j - 1 to sample j, of a chunk from
@@ -554,25 +611,81 @@ fn pick(on: bool, a: f64, b: f64) -> f64 {
     f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
 }
 
-/// A bound of the crest of y (or |y|, MAGNITUDE) on a step from its ends'
-/// values, slopes and curvatures (see `Extreme::feed_with`), rounded up.
+/// What a crest follows: y, or |y| (MAGNITUDE).
 #[inline(always)]
-fn chord_bound<const MAGNITUDE: bool>(
-    [y0, y1]: [f64; 2],
-    [d0, d1]: [f64; 2],
-    [e0, e1]: [f64; 2],
-    h: f64,
-) -> f64 {
-    let d = y1 - y0;
-    let bend = (h * d0 - d).abs() + (h * d1 - d).abs();
-    let curve = h * h * (e0.abs() + e1.abs());
-    let (p0, p1) = if MAGNITUDE {
-        (y0.abs(), y1.abs())
+fn crest<const MAGNITUDE: bool>(y: f64) -> f64 {
+    if MAGNITUDE {
+        y.abs()
     } else {
-        (y0, y1)
-    };
-    let v = if p0 > p1 { p0 } else { p1 } + 0.2 * bend + 0.0175 * curve;
+        y
+    }
+}
+
+/// A bound of the crest of y (or |y|, MAGNITUDE) on a step, as `Seg::bound`
+/// (the value basis is nonnegative and sums to 1), from the ends' values and
+/// the sums of the magnitudes of their slopes and curvatures, rounded up.
+#[inline(always)]
+fn crest_bound<const MAGNITUDE: bool>(
+    y0: f64,
+    y1: f64,
+    slopes: f64,
+    curves: f64,
+    slope: f64,
+    curve: f64,
+) -> f64 {
+    let (p0, p1) = (crest::<MAGNITUDE>(y0), crest::<MAGNITUDE>(y1));
+    let v = if p0 > p1 { p0 } else { p1 } + slope * slopes + curve * curves;
     v + 1e-12 * v.abs()
+}
+
+/// Steps per block of a tracker's scan.
+const BLOCK: usize = 16;
+
+/// What one pass over a chunk of L signals finds (`Signal::scan`): per block
+/// of BLOCK steps (from step 1) and lane, the largest bound of the crest on
+/// a step, the largest |y - fin| at a step's end, and the largest bound of
+/// |y - fin| on a step where the slope changes sign; the largest crest
+/// sample; ∫|y - fin| over the steps without a sign change between their
+/// ends, and the others by bits, a word per 64 steps. The blocks tell the
+/// searches where to look: a crest, an exit or a peak out of the band lies
+/// only in a block whose bound reaches it.
+#[derive(Debug)]
+struct Scan<const L: usize> {
+    top: Vec<[f64; L]>,
+    away: Vec<[f64; L]>,
+    turn: Vec<[f64; L]>,
+    best: [f64; L],
+    sums: [f64; L],
+    marks: Vec<[u64; L]>,
+}
+
+impl<const L: usize> Default for Scan<L> {
+    fn default() -> Self {
+        Scan {
+            top: Vec::new(),
+            away: Vec::new(),
+            turn: Vec::new(),
+            best: [f64::NEG_INFINITY; L],
+            sums: [0.0; L],
+            marks: Vec::new(),
+        }
+    }
+}
+
+impl<const L: usize> Scan<L> {
+    fn clear(&mut self) {
+        self.top.clear();
+        self.away.clear();
+        self.turn.clear();
+        self.marks.clear();
+        self.sums = [0.0; L];
+    }
+
+    /// The last step of lane l in `block` (from step 1) that passes `test`.
+    fn last_in(block: usize, n: usize, test: impl Fn(usize) -> bool) -> Option<usize> {
+        let start = 1 + block * BLOCK;
+        (start..n.min(start + BLOCK)).rev().find(|&j| test(j))
+    }
 }
 
 /// What a signal's crest is: its highest value (the overshoot), or its
@@ -598,89 +711,54 @@ impl<const L: usize> Extreme<L> {
         }
     }
 
+    /// The chunk's samples (from sample k0), after its scan: the largest
+    /// sample first, then every step whose bound exceeds the largest value
+    /// so far is searched, in the blocks whose bound does: the crest beside
+    /// the largest sample is not always the highest (nearly equal peaks of a
+    /// slow decay, each sampled at its own phase). A Seg is made only for
+    /// the few steps searched.
     #[inline(always)]
-    fn feed(&mut self, k0: usize, h: f64, sig: &Signal<L>, len: [usize; L]) {
-        match self.crest {
-            Crest::Top => self.feed_with::<false>(k0, h, sig, len),
-            Crest::Magnitude => self.feed_with::<true>(k0, h, sig, len),
-        }
-    }
-
-    /// The chunk's samples (from sample k0) of y, or of |y| (MAGNITUDE).
-    /// The largest sample first, then every step whose bound exceeds the
-    /// largest value so far is searched: the crest beside the largest
-    /// sample is not always the highest (nearly equal peaks of a slow
-    /// decay, each sampled at its own phase). A step's bound is the chord's
-    /// larger end (in magnitude, for |y|) plus what the curve adds to its
-    /// chord: with D = y1 - y0, y - chord = (h y0' - D) B1 + (h y1' - D) B4 +
-    /// h² (y0'' B2 + y1'' B3) on the basis (a straight step is reproduced),
-    /// |B1|, |B4| ≤ 16/81 and |B2|, |B3| ≤ 0.01728, rounded up. It is taken
-    /// from the fields across the lanes, a Seg made only for the few steps
-    /// searched.
-    #[inline(always)]
-    fn feed_with<const MAGNITUDE: bool>(
+    fn feed<const MAGNITUDE: bool>(
         &mut self,
         k0: usize,
         h: f64,
         sig: &Signal<L>,
         len: [usize; L],
+        scan: &Scan<L>,
     ) {
         let [y, right, left, right2, left2] = sig.views();
         let n = y.len();
-        let end = len.map(|n| n as f64);
-        let crest = |v: f64| if MAGNITUDE { v.abs() } else { v };
-        // Lane l's bound on step j (-inf past its samples), for the steps
-        // of a block whose largest bound may pass the best.
-        let bound = |j: usize, l: usize| {
-            let v = chord_bound::<MAGNITUDE>(
-                [y[j - 1][l], y[j][l]],
-                [right[j - 1][l], left[j][l]],
-                [right2[j - 1][l], left2[j][l]],
-                h,
-            );
-            pick((j as f64) < end[l], v, f64::NEG_INFINITY)
-        };
-        // The blocks' largest bounds and the largest sample, in one pass
-        // (the running maxima wait on the arithmetic, not on each other).
-        const BLOCK: usize = 16;
-        let mut tops = [[f64::NEG_INFINITY; L]; CHUNK.div_ceil(BLOCK)];
-        let mut best = self.value;
-        for l in 0..L {
-            if len[l] > 0 {
-                best[l] = best[l].max(crest(y[0][l]));
-            }
-        }
-        for (top, start) in tops.iter_mut().zip((1..n).step_by(BLOCK)) {
-            for j in start..n.min(start + BLOCK) {
-                let (y0, d0, e0) = (&y[j - 1], &right[j - 1], &right2[j - 1]);
-                let (y1, d1, e1) = (&y[j], &left[j], &left2[j]);
-                let at = j as f64;
-                for l in 0..L {
-                    let v =
-                        chord_bound::<MAGNITUDE>([y0[l], y1[l]], [d0[l], d1[l]], [e0[l], e1[l]], h);
-                    let valid = at < end[l];
-                    let v = pick(valid, v, f64::NEG_INFINITY);
-                    let x = pick(valid, crest(y1[l]), f64::NEG_INFINITY);
-                    top[l] = pick(v > top[l], v, top[l]);
-                    best[l] = pick(x > best[l], x, best[l]);
-                }
-            }
-        }
-        for (top, start) in tops.iter().zip((1..n).step_by(BLOCK)) {
-            let stop = n.min(start + BLOCK);
+        let (slope, curve) = (0.2 * h, 0.0175 * h * h);
+        let mut best: [f64; L] = std::array::from_fn(|l| self.value[l].max(scan.best[l]));
+        for (b, top) in scan.top.iter().enumerate() {
             for l in 0..L {
                 if top[l] <= best[l] {
                     continue;
                 }
-                for j in start..stop {
-                    if bound(j, l) > best[l] {
-                        let s = sig.seg(j, k0, h, l);
-                        let m = if MAGNITUDE {
-                            s.max().max(s.negated().max())
-                        } else {
-                            s.max()
-                        };
-                        best[l] = best[l].max(m);
+                let start = 1 + b * BLOCK;
+                for j in start..n.min(start + BLOCK).min(len[l]) {
+                    let (y0, y1) = (y[j - 1][l], y[j][l]);
+                    let (d0, d1) = (right[j - 1][l], left[j][l]);
+                    let curves = curve * (right2[j - 1][l].abs() + left2[j][l].abs());
+                    // What the curve adds to the larger end: at most the
+                    // scan's bound, or what it adds to its chord (D = y1 -
+                    // y0; y - chord = (h y0' - D) B1 + (h y1' - D) B4 +
+                    // h² (y0'' B2 + y1'' B3) on the basis, |B1|, |B4| ≤ 16/81
+                    // and |B2|, |B3| ≤ 0.01728), whichever is less; for |y|
+                    // each sign on its own.
+                    let chord = y1 - y0;
+                    let bend = (h * d0 - chord).abs() + (h * d1 - chord).abs();
+                    let wiggle = (slope * (d0.abs() + d1.abs())).min(0.2 * bend) + curves;
+                    let reach = |a: f64, b: f64| {
+                        let v = a.max(b) + wiggle;
+                        v + 1e-12 * v.abs()
+                    };
+                    let s = sig.seg(j, k0, h, l);
+                    if reach(y0, y1) > best[l] {
+                        best[l] = best[l].max(s.max());
+                    }
+                    if MAGNITUDE && reach(-y0, -y1) > best[l] {
+                        best[l] = best[l].max(s.negated().max());
                     }
                 }
             }
@@ -734,11 +812,20 @@ impl<const L: usize> Tracker<L> {
 
     /// Samples k0, k0 + 1, …: sample 0 of `sig` is the previous chunk's
     /// last (or sample 0), so lane l's chunk holds the steps k0 + 1 ..=
-    /// k0 + len[l] - 1.
+    /// k0 + len[l] - 1. `scan` is scratch.
     #[inline(always)]
-    fn feed(&mut self, k0: usize, sig: &Signal<L>, len: [usize; L]) {
+    fn feed(&mut self, k0: usize, sig: &Signal<L>, len: [usize; L], scan: &mut Scan<L>) {
         let (fin, h) = (self.fin, self.h);
-        self.crest.feed(k0, h, sig, len);
+        match self.crest.crest {
+            Crest::Top => {
+                sig.scan::<false>(h, fin, len, scan);
+                self.crest.feed::<false>(k0, h, sig, len, scan);
+            }
+            Crest::Magnitude => {
+                sig.scan::<true>(h, fin, len, scan);
+                self.crest.feed::<true>(k0, h, sig, len, scan);
+            }
+        }
         // With a running limit, the chunk is judged by its crest at the
         // end, as the exit is found: a new crest lies out of the band, so
         // the last exit comes after it, where the running limit is its.
@@ -753,45 +840,50 @@ impl<const L: usize> Tracker<L> {
         // out (sample 0 as the previous chunk judged it) comes the step
         // back into the band, then steps with both ends in it, where a peak
         // between the samples may leave it: the latest such peak is the
-        // exit, else that step back. One pass across the lanes finds the
-        // last sample out and the latest step that may peak out of the band
-        // (its slope changes sign and its bound, as `Seg::bound`, passes the
-        // limit: most extrema in the band are far inside it), each step
-        // index as a float, so the pass is one of floats and vectorises.
-        let (mut last, mut latest) = ([0.0; L], [0.0; L]);
+        // exit, else that step back. The scan's blocks give the last sample
+        // out and the latest step that may peak out of the band (its slope
+        // changes sign and its bound, as `Seg::bound`, passes the limit:
+        // most extrema in the band are far inside it), 0 for none; each is
+        // found in the last block whose bound reaches the limit.
         let (slope, curve) = (0.2 * h, 0.0175 * h * h);
-        let end = len.map(|n| n as f64);
-        for j in 1..y.len() {
-            let at = j as f64;
-            let (y0, d0, e0) = (&y[j - 1], &right[j - 1], &right2[j - 1]);
-            let (y1, d1, e1) = (&y[j], &left[j], &left2[j]);
-            for l in 0..L {
-                let (a, b) = ((y0[l] - fin[l]).abs(), (y1[l] - fin[l]).abs());
+        let n = y.len();
+        let mut last = [0usize; L];
+        let mut latest = [0usize; L];
+        for l in 0..L {
+            let valid = |j: usize| j < len[l];
+            let away = |j: usize| valid(j) && (y[j][l] - fin[l]).abs() > lim[l];
+            last[l] = (0..scan.away.len())
+                .rev()
+                .find(|&b| scan.away[b][l] > lim[l])
+                .and_then(|b| Scan::<L>::last_in(b, n, away))
+                .unwrap_or(0);
+            // Looser than the test below, which it only narrows.
+            let may_peak = |j: usize| {
+                let (a, b) = ((y[j - 1][l] - fin[l]).abs(), (y[j][l] - fin[l]).abs());
                 let bound = if a > b { a } else { b }
-                    + slope * (d0[l].abs() + d1[l].abs())
-                    + curve * (e0[l].abs() + e1[l].abs());
-                // Without a branch: the lanes' arithmetic vectorises.
-                let valid = at < end[l];
-                let out = valid & (b > lim[l]);
-                // Looser than the test below, which it only narrows.
-                let turns = valid & (d0[l] * d1[l] < 0.0) & (bound * (1.0 + 2e-12) > lim[l]);
-                last[l] = if out { at } else { last[l] };
-                latest[l] = if turns { at } else { latest[l] };
-            }
+                    + slope * (right[j - 1][l].abs() + left[j][l].abs())
+                    + curve * (right2[j - 1][l].abs() + left2[j][l].abs());
+                valid(j) && right[j - 1][l] * left[j][l] < 0.0 && bound * (1.0 + 2e-12) > lim[l]
+            };
+            latest[l] = (0..scan.turn.len())
+                .rev()
+                .find(|&b| scan.turn[b][l] * (1.0 + 2e-12) > lim[l])
+                .and_then(|b| Scan::<L>::last_in(b, n, may_peak))
+                .unwrap_or(0);
         }
         for l in 0..L {
             let n = len[l];
             if n < 2 {
                 continue;
             }
-            let last_out = if last[l] > 0.0 {
-                Some(last[l] as usize)
+            let last_out = if last[l] > 0 {
+                Some(last[l])
             } else {
                 self.out_at_end[l].then_some(0)
             };
             // The steps after the step back into the band.
             let inside = last_out.map_or(1, |j| j + 2);
-            let peak = (inside..=latest[l] as usize).rev().find_map(|k| {
+            let peak = (inside..=latest[l]).rev().find_map(|k| {
                 if right[k - 1][l] * left[k][l] >= 0.0 {
                     return None;
                 }
@@ -835,9 +927,8 @@ impl<const L: usize> Tracker<L> {
                 }
             }
         }
-        let err = sig.abs_integral(k0, h, fin, len);
-        for (sum, e) in self.abs_err.iter_mut().zip(err) {
-            *sum += e;
+        for (l, err) in self.abs_err.iter_mut().enumerate() {
+            *err += scan.sums[l] + sig.crossings(k0, h, fin[l], l, scan);
         }
     }
 
@@ -944,34 +1035,42 @@ const CHUNK: usize = 2048;
 
 /// Controllers simulated together when they share a step: the state, the
 /// history and the step's arithmetic are laid out lane by lane, so the
-/// compiler vectorises them.
-const LANES: usize = 4;
+/// compiler vectorises them: one AVX-512 register, or two of AVX2 (eight
+/// against four: the CSTR sweep's CPU -7 % on AVX-512).
+const LANES: usize = 8;
 
 /// Longest delay, in steps, simulated in lanes (the history of each lane
 /// is five samples a step).
 const LANE_LAG: usize = 1 << 14;
 
 /// One thread's buffers: the simulation's scratch, and the chunks of
-/// lanes of four controllers and of one.
+/// lanes of LANES controllers and of one.
 #[derive(Default)]
 struct Buffers {
     sim: Scratch,
-    four: Lanes<LANES>,
+    wide: Lanes<LANES>,
     one: Lanes<1>,
 }
 
-/// A chunk of samples of L lanes, and their reference responses.
+/// A chunk of samples of L lanes, and the measures' scratch.
 #[derive(Default)]
 struct Lanes<const L: usize> {
     chunk: Chunk<L>,
+    work: Work<L>,
+}
+
+/// The measures' scratch: the chunk's reference responses, and a scan.
+#[derive(Default)]
+struct Work<const L: usize> {
     reference: Signal<L>,
+    scan: Scan<L>,
 }
 
 /// The load responses (d = 1 at the plant input, r = 0) of L controllers
 /// with the delay, advanced together and fed sample by sample to `visit`.
 /// `N` is the plant's order when fixed at compile time, so the few-flop
 /// loops over the state unroll (0: the order is read at run time).
-// Inlined, so the AVX2 build compiles it for AVX2.
+// Inlined, so the wide copies (`lanes`) compile it for their vectors.
 #[inline(always)]
 fn run_delay<const N: usize, const L: usize>(
     st: &DelayStep,
@@ -1076,9 +1175,9 @@ fn run_delay<const N: usize, const L: usize>(
     }
 }
 
-/// `run_delay`, on AVX2 (four lanes in one register) when the CPU has it.
-/// Without FMA the arithmetic is the same operations in the same order, so
-/// every CPU gives the same bits.
+/// `run_delay`, on the widest vectors the CPU has (`simd::widest`: the
+/// lanes in one register). Without FMA the arithmetic is the same
+/// operations in the same order, so every CPU gives the same bits.
 fn lanes<const N: usize, const L: usize>(
     st: &DelayStep,
     kp: [f64; L],
@@ -1087,10 +1186,28 @@ fn lanes<const N: usize, const L: usize>(
     visit: impl FnMut(usize, &Sample<L>),
 ) {
     #[cfg(target_arch = "x86_64")]
-    if L > 1 && std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the feature the function was compiled for is present.
-        return unsafe { run_delay_avx2::<N, L>(st, kp, ki, steps, visit) };
+    if L > 1 {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the feature the copy was compiled for is present.
+            return unsafe { run_delay_avx512::<N, L>(st, kp, ki, steps, visit) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { run_delay_avx2::<N, L>(st, kp, ki, steps, visit) };
+        }
     }
+    run_delay::<N, L>(st, kp, ki, steps, visit)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn run_delay_avx512<const N: usize, const L: usize>(
+    st: &DelayStep,
+    kp: [f64; L],
+    ki: [f64; L],
+    steps: usize,
+    visit: impl FnMut(usize, &Sample<L>),
+) {
     run_delay::<N, L>(st, kp, ki, steps, visit)
 }
 
@@ -1213,16 +1330,34 @@ impl<const L: usize> Measurer<L> {
         }
     }
 
-    /// The chunk of samples from sample k0, lane l's first len[l]; `refs`
-    /// is scratch. On AVX2 (four lanes in one register) when the CPU has
-    /// it, with the same bits (see `lanes`).
-    fn feed(&mut self, k0: usize, chunk: &Chunk<L>, len: [usize; L], refs: &mut Signal<L>) {
+    /// The chunk of samples from sample k0, lane l's first len[l]; `work`
+    /// is scratch. On the widest vectors the CPU has, with the same bits
+    /// (see `lanes`).
+    fn feed(&mut self, k0: usize, chunk: &Chunk<L>, len: [usize; L], work: &mut Work<L>) {
         #[cfg(target_arch = "x86_64")]
-        if L > 1 && std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the feature the function was compiled for is present.
-            return unsafe { self.feed_avx2(k0, chunk, len, refs) };
+        if L > 1 {
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the feature the copy was compiled for is present.
+                return unsafe { self.feed_avx512(k0, chunk, len, work) };
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: as above.
+                return unsafe { self.feed_avx2(k0, chunk, len, work) };
+            }
         }
-        self.feed_lanes(k0, chunk, len, refs)
+        self.feed_lanes(k0, chunk, len, work)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn feed_avx512(
+        &mut self,
+        k0: usize,
+        chunk: &Chunk<L>,
+        len: [usize; L],
+        work: &mut Work<L>,
+    ) {
+        self.feed_lanes(k0, chunk, len, work)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -1232,15 +1367,19 @@ impl<const L: usize> Measurer<L> {
         k0: usize,
         chunk: &Chunk<L>,
         len: [usize; L],
-        refs: &mut Signal<L>,
+        work: &mut Work<L>,
     ) {
-        self.feed_lanes(k0, chunk, len, refs)
+        self.feed_lanes(k0, chunk, len, work)
     }
 
-    // Inlined with the trackers' passes, so the AVX2 build compiles them
-    // for AVX2.
+    // Inlined with the trackers' passes, so the wide copies compile them
+    // for their vectors.
     #[inline(always)]
-    fn feed_lanes(&mut self, k0: usize, chunk: &Chunk<L>, len: [usize; L], refs: &mut Signal<L>) {
+    fn feed_lanes(&mut self, k0: usize, chunk: &Chunk<L>, len: [usize; L], work: &mut Work<L>) {
+        let Work {
+            reference: refs,
+            scan,
+        } = work;
         let (kp, ki, scale) = (self.kp, self.ki, self.scale);
         // The reference from y_r = kp y_d + ki ∫y_d (y_r' = kp y_d' + ki y_d,
         // y_r'' = kp y_d'' + ki y_d'), field by field.
@@ -1268,8 +1407,8 @@ impl<const L: usize> Measurer<L> {
                 out[j] = o;
             }
         }
-        self.rt.feed(k0, refs, len);
-        self.lt.feed(k0, load, len);
+        self.rt.feed(k0, refs, len, scan);
+        self.lt.feed(k0, load, len, scan);
     }
 
     fn finish(self, sim: &Simulator, sc: &mut Scratch) -> [Metrics; L] {
@@ -1285,7 +1424,7 @@ impl<const L: usize> Measurer<L> {
             );
             if fd0 != 0.0 {
                 let mut again = Tracker::new([fd0], Some([band * peak]), band, h, Crest::Magnitude);
-                let mut chunk = Chunk::default();
+                let (mut chunk, mut scan) = (Chunk::default(), Scan::default());
                 let one = Group {
                     kp: [self.kp[l]],
                     ki: [self.ki[l]],
@@ -1293,7 +1432,7 @@ impl<const L: usize> Measurer<L> {
                     steps: [steps],
                 };
                 sim.chunks(one, sc, &mut chunk, |k0, chunk, len| {
-                    again.feed(k0, &chunk.load, len);
+                    again.feed(k0, &chunk.load, len, &mut scan);
                 });
                 (load_iae, recovery) = (again.abs_err[0], again.last_exit(0));
             }
@@ -1400,9 +1539,9 @@ impl Simulator<'_> {
         lanes: &mut Lanes<L>,
     ) -> [Metrics; L] {
         let mut m = Measurer::new(self, g);
-        let Lanes { chunk, reference } = lanes;
+        let Lanes { chunk, work } = lanes;
         self.chunks(g, sc, chunk, |k0, chunk, len| {
-            m.feed(k0, chunk, len, reference);
+            m.feed(k0, chunk, len, work);
         });
         m.finish(self, sc)
     }
@@ -1940,7 +2079,7 @@ fn simulate(
                 }
                 let metrics: Vec<Metrics> = if job.len() == LANES {
                     let g = group::<LANES>(job, kp, ki);
-                    sim.measure(g, &mut bufs.sim, &mut bufs.four).to_vec()
+                    sim.measure(g, &mut bufs.sim, &mut bufs.wide).to_vec()
                 } else {
                     let g = group::<1>(job, kp, ki);
                     sim.measure(g, &mut bufs.sim, &mut bufs.one).to_vec()
@@ -2093,8 +2232,9 @@ mod tests {
             s
         };
         let mut t = Tracker::new([1.0], Some([0.02]), 0.02, 1.0, Crest::Top);
-        t.feed(0, &signal(&pts[..3]), [3]);
-        t.feed(2, &signal(&pts[2..]), [2]);
+        let mut scan = Scan::default();
+        t.feed(0, &signal(&pts[..3]), [3], &mut scan);
+        t.feed(2, &signal(&pts[2..]), [2], &mut scan);
         let seg = |k: usize, y0: f64, d0: f64, y1: f64, d1: f64| Seg {
             t0: (k - 1) as f64,
             h: 1.0,
