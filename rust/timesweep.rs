@@ -178,12 +178,14 @@ impl Quintic {
                 hi = t;
             }
             let step = t - f / slope;
-            let next = if step > lo && step < hi {
-                step
+            let (next, width) = if step > lo && step < hi {
+                // Newton converges quadratically: after a step of
+                // CUT_STEP the next lies within about CUT_WIDTH.
+                (step, CUT_STEP)
             } else {
-                0.5 * (lo + hi)
+                (0.5 * (lo + hi), CUT_WIDTH)
             };
-            if (next - t).abs() <= CUT_WIDTH || hi - lo <= CUT_WIDTH {
+            if (next - t).abs() <= width || hi - lo <= CUT_WIDTH {
                 return next;
             }
             t = next;
@@ -367,17 +369,21 @@ impl Seg {
             Some(t) => &mut [t].into_iter(),
             None => &mut q.cuts(),
         };
-        for cut in cuts.chain([1.0]) {
+        for cut in cuts {
             let at = primitive(cut);
             total += (at - from).abs();
             from = at;
         }
+        // At θ = 1 the primitive is the sum of its coefficients.
+        total += (w.iter().sum::<f64>() - from).abs();
         total * self.h
     }
 }
 
-/// Width in θ a cut of ∫|y| at a sign change is found to (see `abs_integral`).
+/// Width in θ a cut of ∫|y| at a sign change is found to (see `abs_integral`),
+/// and the Newton step after which it is (see `Quintic::newton`).
 const CUT_WIDTH: f64 = 1e-8;
+const CUT_STEP: f64 = 1e-5;
 
 /// One sample of L signals, one per controller simulated together: the
 /// values, and the first and second derivatives just after and just
@@ -1396,16 +1402,11 @@ impl<const L: usize> Measurer<L> {
         ];
         let n = y.len();
         for (out, (a, b)) in refs.fields().into_iter().zip(pairs) {
-            out.resize(n, [0.0; L]);
-            let (out, a, b) = (&mut out[..n], &a[..n], &b[..n]);
-            for j in 0..n {
-                let (a, b) = (a[j], b[j]);
-                let mut o = [0.0; L];
-                for l in 0..L {
-                    o[l] = scale[l] * (kp[l] * a[l] + ki[l] * b[l]);
-                }
-                out[j] = o;
-            }
+            out.extend(
+                a[..n].iter().zip(&b[..n]).map(|(a, b)| {
+                    std::array::from_fn(|l| scale[l] * (kp[l] * a[l] + ki[l] * b[l]))
+                }),
+            );
         }
         self.rt.feed(k0, refs, len, scan);
         self.lt.feed(k0, load, len, scan);
