@@ -146,7 +146,7 @@ impl Quintic {
 
     /// Where the quintic changes sign in (0, 1), on four subintervals (as
     /// `Seg::sign_changes`), each by Newton from the chord's root, kept in
-    /// its bracket, to CUT_WIDTH: a cut needs little (see `abs_integral`),
+    /// its bracket, to CUT_WIDTH: a cut needs little (see `abs_integrals`),
     /// and two or three steps get there.
     fn cuts(&self) -> impl Iterator<Item = f64> {
         let mut out = [f64::NAN; 4];
@@ -339,17 +339,10 @@ impl Seg {
         p0.abs().max(p1.abs()) + 0.2 * (m0.abs() + m1.abs()) + 0.0175 * (a0.abs() + a1.abs())
     }
 
-    /// ∫|y| over the step, exact for the quintic: the closed form without a
-    /// sign change at the ends, else the antiderivative between the sign
-    /// changes. A cut off by δ moves the integral by about |y'|δ², so the
-    /// cuts need only CUT_WIDTH.
-    fn abs_integral(&self) -> f64 {
-        if self.y0 * self.y1 > 0.0 {
-            return (self.h * integral(self.basis())).abs();
-        }
-        let q = self.quintic();
-        // A quintic whose Bézier control points rise (or fall) throughout
-        // is monotone, and crosses once: no search for its cuts.
+    /// Whether the quintic is monotone with nonzero ends: its Bézier
+    /// control points rise (or fall) throughout, so it crosses once.
+    #[inline(always)]
+    fn crosses_once(&self) -> bool {
         let [p0, m0, a0, a1, m1, p1] = self.basis();
         let steps = [
             m0,
@@ -359,28 +352,95 @@ impl Seg {
             m1,
         ];
         let monotone = steps.iter().all(|&d| d >= 0.0) || steps.iter().all(|&d| d <= 0.0);
-        let one = (monotone && p0 != 0.0 && p1 != 0.0).then(|| q.newton((0.0, p0), (1.0, p1)));
-        // ∫_0^θ of the quintic, by Horner on θ·Σ c_k θ^k/(k+1).
-        const INVERSE: [f64; 6] = [1.0, 1.0 / 2.0, 1.0 / 3.0, 1.0 / 4.0, 1.0 / 5.0, 1.0 / 6.0];
-        let w: [f64; 6] = std::array::from_fn(|k| q.0[k] * INVERSE[k]);
-        let primitive = |t: f64| t * w.iter().rev().fold(0.0, |acc, c| acc * t + c);
-        let (mut total, mut from) = (0.0, 0.0);
-        let cuts: &mut dyn Iterator<Item = f64> = match one {
-            Some(t) => &mut [t].into_iter(),
-            None => &mut q.cuts(),
-        };
-        for cut in cuts {
-            let at = primitive(cut);
-            total += (at - from).abs();
-            from = at;
-        }
-        // At θ = 1 the primitive is the sum of its coefficients.
-        total += (w.iter().sum::<f64>() - from).abs();
-        total * self.h
+        monotone && p0 != 0.0 && p1 != 0.0
     }
 }
 
-/// Width in θ a cut of ∫|y| at a sign change is found to (see `abs_integral`),
+/// ∫|y| over the first `count` of K steps, exact for their quintics: the
+/// closed form without a sign change at the ends, else the antiderivative
+/// between the sign changes. A cut off by δ moves the integral by about
+/// |y'|δ², so the cuts need only CUT_WIDTH. The steps that cross once
+/// (most) find their cuts together, by `Quintic::newton`'s steps in lockstep
+/// across them, which vectorises: each takes the steps it takes alone.
+#[inline(always)]
+fn abs_integrals<const K: usize>(segs: [Seg; K], count: usize) -> [f64; K] {
+    // The coefficients lane by lane, and which steps cross once.
+    let mut c = [[0.0; K]; 6];
+    let mut once = [false; K];
+    for k in 0..count {
+        let s = &segs[k];
+        let q = s.quintic();
+        for (row, v) in c.iter_mut().zip(q.0) {
+            row[k] = v;
+        }
+        once[k] = s.y0 * s.y1 <= 0.0 && s.crosses_once();
+    }
+    // Newton from the chord's root, as `Quintic::newton` on (0, 1).
+    let (mut lo, mut hi, mut t, mut positive) = ([0.0; K], [1.0; K], [0.0; K], [false; K]);
+    for k in 0..K {
+        let (f_lo, f_hi) = (segs[k].y0, segs[k].y1);
+        positive[k] = f_lo > 0.0;
+        t[k] = f_lo / (f_lo - f_hi);
+    }
+    let mut cut = t;
+    let mut done = once.map(|o| !o);
+    for _ in 0..ROOT_ITERATIONS {
+        if done.iter().all(|&d| d) {
+            break;
+        }
+        for k in 0..K {
+            let (mut f, mut d) = (c[5][k], 0.0);
+            for row in c[..5].iter().rev() {
+                d = d * t[k] + f;
+                f = f * t[k] + row[k];
+            }
+            let zero = f == 0.0;
+            let above = (f > 0.0) == positive[k];
+            lo[k] = pick(above, t[k], lo[k]);
+            hi[k] = pick(above, hi[k], t[k]);
+            let step = t[k] - f / d;
+            let newton = step > lo[k] && step < hi[k];
+            let next = pick(newton, step, 0.5 * (lo[k] + hi[k]));
+            let width = pick(newton, CUT_STEP, CUT_WIDTH);
+            let ends = (next - t[k]).abs() <= width || hi[k] - lo[k] <= CUT_WIDTH;
+            let live = !done[k];
+            cut[k] = pick(live & zero, t[k], pick(live & ends, next, cut[k]));
+            done[k] |= zero | ends;
+            t[k] = pick(done[k], t[k], next);
+            // Out of iterations: the last iterate, as `Quintic::newton`.
+            cut[k] = pick(done[k], cut[k], t[k]);
+        }
+    }
+    let mut out = [0.0; K];
+    for k in 0..count {
+        let s = &segs[k];
+        if s.y0 * s.y1 > 0.0 {
+            out[k] = (s.h * integral(s.basis())).abs();
+            continue;
+        }
+        let q = Quintic(std::array::from_fn(|i| c[i][k]));
+        // ∫_0^θ of the quintic, by Horner on θ·Σ c_k θ^k/(k+1).
+        const INVERSE: [f64; 6] = [1.0, 1.0 / 2.0, 1.0 / 3.0, 1.0 / 4.0, 1.0 / 5.0, 1.0 / 6.0];
+        let w: [f64; 6] = std::array::from_fn(|i| q.0[i] * INVERSE[i]);
+        let primitive = |t: f64| t * w.iter().rev().fold(0.0, |acc, c| acc * t + c);
+        let (mut total, mut from) = (0.0, 0.0);
+        let mut add = |at: f64| {
+            total += (at - from).abs();
+            from = at;
+        };
+        if once[k] {
+            add(primitive(cut[k]));
+        } else {
+            q.cuts().for_each(|t| add(primitive(t)));
+        }
+        // At θ = 1 the primitive is the sum of its coefficients.
+        add(w.iter().sum::<f64>());
+        out[k] = total * s.h;
+    }
+    out
+}
+
+/// Width in θ a cut of ∫|y| at a sign change is found to (see `abs_integrals`),
 /// and the Newton step after which it is (see `Quintic::newton`).
 const CUT_WIDTH: f64 = 1e-8;
 const CUT_STEP: f64 = 1e-5;
@@ -548,19 +608,37 @@ impl<const L: usize> Signal<L> {
         (out.best, out.sums) = (best, sums);
     }
 
-    /// ∫|y - fin| over the steps of lane l the scan marked (a sign change
-    /// between their ends), each on its quintic (`Seg::abs_integral`).
-    fn crossings(&self, k0: usize, h: f64, fin: f64, l: usize, scan: &Scan<L>) -> f64 {
-        let mut sum = 0.0;
+    /// ∫|y - fin| over the steps of each lane the scan marked (a sign
+    /// change between their ends), on their quintics (`abs_integrals`),
+    /// eight at a time; each lane's in the order of its steps.
+    #[inline(always)]
+    fn crossings(&self, k0: usize, h: f64, fin: [f64; L], scan: &Scan<L>) -> [f64; L] {
+        const K: usize = 8;
+        let mut sums = [0.0; L];
+        let (mut segs, mut lanes, mut count) = ([Seg::default(); K], [0usize; K], 0);
         for (w, word) in scan.marks.iter().enumerate() {
-            let mut bits = word[l];
-            while bits != 0 {
-                let j = 1 + 64 * w + bits.trailing_zeros() as usize;
-                sum += self.seg(j, k0, h, l).shifted(fin).abs_integral();
-                bits &= bits - 1;
+            for l in 0..L {
+                let mut bits = word[l];
+                while bits != 0 {
+                    let j = 1 + 64 * w + bits.trailing_zeros() as usize;
+                    (segs[count], lanes[count]) = (self.seg(j, k0, h, l).shifted(fin[l]), l);
+                    count += 1;
+                    if count == K {
+                        let v = abs_integrals(segs, count);
+                        for k in 0..count {
+                            sums[lanes[k]] += v[k];
+                        }
+                        count = 0;
+                    }
+                    bits &= bits - 1;
+                }
             }
         }
-        sum
+        let v = abs_integrals(segs, count);
+        for k in 0..count {
+            sums[lanes[k]] += v[k];
+        }
+        sums
     }
 
     /// Lane l's step j, from sample j - 1 to sample j, of a chunk from
@@ -933,8 +1011,9 @@ impl<const L: usize> Tracker<L> {
                 }
             }
         }
+        let crossing = sig.crossings(k0, h, fin, scan);
         for (l, err) in self.abs_err.iter_mut().enumerate() {
-            *err += scan.sums[l] + sig.crossings(k0, h, fin[l], l, scan);
+            *err += scan.sums[l] + crossing[l];
         }
     }
 
