@@ -95,6 +95,8 @@ struct Seg {
 /// Width of the bracket a root of a step's quintic is found to (in θ),
 /// and the most evaluations that may take.
 const ROOT_WIDTH: f64 = 1e-13;
+/// Width in θ a crest's place is found to (see `Seg::max`).
+const CREST_WIDTH: f64 = 1e-8;
 const ROOT_ITERATIONS: usize = 100;
 
 /// The quintic Hermite basis on [0, 1] (value, slope and curvature at 0,
@@ -314,21 +316,28 @@ impl Seg {
         }
     }
 
-    /// Largest value of the quintic on the step, and where (θ).
+    /// Largest value of the quintic on the step, and where (θ, to ROOT_WIDTH:
+    /// an exit is searched from it).
     fn argmax(&self) -> (f64, f64) {
+        self.argmax_to(ROOT_WIDTH)
+    }
+
+    /// The largest value alone: it is stationary in θ, so a θ off by δ
+    /// moves it by about |y''|δ²/2, and CREST_WIDTH does.
+    fn max(&self) -> f64 {
+        self.argmax_to(CREST_WIDTH).1
+    }
+
+    fn argmax_to(&self, width: f64) -> (f64, f64) {
         let ends = if self.y0 >= self.y1 {
             (0.0, self.y0)
         } else {
             (1.0, self.y1)
         };
         let q = self.quintic();
-        Seg::sign_changes(ROOT_WIDTH, |t| q.slope(t))
+        Seg::sign_changes(width, |t| q.slope(t))
             .map(|t| (t, q.at(t)))
             .fold(ends, |best, c| if c.1 > best.1 { c } else { best })
-    }
-
-    fn max(&self) -> f64 {
-        self.argmax().1
     }
 
     /// An upper bound of |y| on the step: the value basis sums to 1 and is
@@ -1940,11 +1949,16 @@ pub fn time_sweep(
     // disagrees with the verdict (a model root right of the axis).
     let stab = Stability::new(prepared)?;
     let stable = stab.mask(prepared, kp, ki)?;
+    let loop_band = plant
+        .has_delay()
+        .then(|| LoopBand::new(plant, prepared.frequency_scale()));
+    // (stable, abscissa, speed, the loop band's edge or NaN), in parallel.
     let roots = crate::map_each(kp.len(), |n, ws| {
         let (p, i) = (kp[n], ki[n]);
         if !stable[n] {
-            return (false, f64::NAN, 0.0);
+            return (false, f64::NAN, 0.0, f64::NAN);
         }
+        let edge = loop_band.as_ref().map_or(f64::NAN, |b| b.of(p, i));
         let loop_ = stab.finder(i).charpoly();
         let model = stab.finder(i).model_roots(p, i, ws);
         let a = model.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
@@ -1957,12 +1971,18 @@ pub fn time_sweep(
             // NaN where roots cluster: the model's.
             if horizon.is_none() && plant.has_delay() {
                 let certified = stab.abscissa(p, i, ws);
-                return (true, if certified.is_nan() { a } else { certified }, speed);
+                let a = if certified.is_nan() { a } else { certified };
+                return (true, a, speed, edge);
             }
-            return (true, a, speed);
+            return (true, a, speed, edge);
         }
         let a = stab.abscissa(p, i, ws);
-        (true, a, dominant_speed(&ws.roots, loop_, plant, (p, i)))
+        (
+            true,
+            a,
+            dominant_speed(&ws.roots, loop_, plant, (p, i)),
+            edge,
+        )
     });
     let rule = (50.0 / band).ln();
     let own = |a: f64| {
@@ -1980,13 +2000,10 @@ pub fn time_sweep(
         .filter(|t| t.is_finite())
         .fold(0.0, f64::max);
     let sim = Simulator { plant, band };
-    let loop_band = plant
-        .has_delay()
-        .then(|| LoopBand::new(plant, prepared.frequency_scale()));
     let mut kinks = plant.has_delay().then(|| Kinks::new(plant));
     let mut out = vec![Metrics::default(); kp.len()];
     let mut failed = false;
-    for (i, (o, &(stable, a, speed))) in out.iter_mut().zip(&roots).enumerate() {
+    for (i, (o, &(stable, a, speed, edge))) in out.iter_mut().zip(&roots).enumerate() {
         if !stable {
             continue;
         }
@@ -2007,11 +2024,11 @@ pub fn time_sweep(
         if speed > 0.0 {
             h = h.min(angle / speed);
         }
-        if let Some(band) = &loop_band {
+        if plant.has_delay() {
             // The chain of delay roots reaches up to where the loop gain
-            // fades; with a long delay it decays as slowly as the dominant
-            // roots, beyond the Padé model's reach.
-            h = h.min(angle / band.of(kp[i], ki[i]));
+            // fades (the loop band's edge); with a long delay it decays as
+            // slowly as the dominant roots, beyond the Padé model's reach.
+            h = h.min(angle / edge);
         }
         let mut kinked = false;
         if let Some(kinks) = &mut kinks {
