@@ -2015,7 +2015,8 @@ pub fn time_sweep(
             failed = true;
             continue;
         }
-        let mut h = span / steps as f64;
+        let asked = span / steps as f64;
+        let mut h = asked;
         let angle = if plant.has_delay() {
             DELAY_ANGLE
         } else {
@@ -2030,6 +2031,8 @@ pub fn time_sweep(
             // slowly as the dominant roots, beyond the Padé model's reach.
             h = h.min(angle / edge);
         }
+        // Whether the steps asked for, not the loop's roots, set the step.
+        let by_steps = h == asked;
         let mut kinked = false;
         if let Some(kinks) = &mut kinks {
             let m = quantised(plant.delay() / h).min(MAX_LAG);
@@ -2049,11 +2052,11 @@ pub fn time_sweep(
                 (None, Some(_)) => ("max_horizon", "the horizon"),
                 (None, None) => ("max_horizon", "its own horizon"),
             };
-            let why = match (kinked, horizon.is_some(), plant.has_delay()) {
+            let why = match (kinked, by_steps, plant.has_delay()) {
                 (true, _, _) => "for a lag far faster than the delay",
                 (false, false, _) => "for the loop's fast roots",
-                (false, true, true) => "the step asked for, made to divide the delay",
-                (false, true, false) => "the step asked for",
+                (false, true, true) => "the steps asked for, made to divide the delay",
+                (false, true, false) => "the steps asked for",
             };
             return Err(Error::argument(
                 name,
@@ -2063,11 +2066,7 @@ pub fn time_sweep(
                     kp[i],
                     ki[i],
                     MAX_STEPS as f64 * h,
-                    if horizon.is_some() {
-                        " or fewer steps"
-                    } else {
-                        ""
-                    }
+                    if by_steps { " or fewer steps" } else { "" }
                 ),
             ));
         }

@@ -180,6 +180,17 @@ def test_a_lag_too_fast_for_any_step_is_refused():
         hinfpi.time_sweep(plant, [1.8], [0.3])
 
 
+def test_too_many_steps_asked_for_are_named_as_such():
+    # 2e6 steps over a 25 s horizon: the message blamed the loop's fast
+    # roots and offered only a shorter max_horizon (hostile finding).
+    plant = hinfpi.Plant.fopdt(1.0, 1.0, 0.5)
+    with pytest.raises(ArgumentError, match="the steps asked for.*or fewer steps"):
+        measure_pairs(plant, [1.0], [0.5], steps=2_000_000)
+    # A long horizon at the default steps is the loop's roots' doing.
+    with pytest.raises(ArgumentError, match=r"fast roots.*pass t <= [0-9.e]+$"):
+        measure_pairs(plant, [1.0], [0.5], t=1e6)
+
+
 def test_an_own_horizon_past_the_steps_allowed_is_refused_not_cut():
     # A fast lag beside a delay under P control: the own horizon, 3898 s (an
     # abscissa of -0.00201), needs more than 2e6 steps. It was cut to 1726 s

@@ -54,12 +54,16 @@ class TimeSweep:
         Every closed-loop root in Re s < 0, by the certified count.
     settling_time : ndarray
         Unit reference step: the last exit from ``|y - y_final| <= band·|y_final|``,
-        interpolated within a step; ``inf`` for an unstable loop, or one that
-        has not settled by the end of its horizon.
+        interpolated within a step; ``inf`` for an unstable loop, one that
+        has not settled by the end of its horizon, or one without a nonzero
+        final value to settle to (``kp = ki = 0``).
     overshoot : ndarray
-        Reference step: ``max y / y_final - 1`` in %, ``>= 0``; ``inf`` when unstable.
+        Reference step: ``max y / y_final - 1`` in %, ``>= 0``; ``inf`` when
+        unstable, NaN without a nonzero final value.
     rise_time : ndarray
-        Reference step: from 10 % to 90 % of ``y_final``; NaN when unstable.
+        Reference step: from 10 % to 90 % of ``y_final``; NaN when unstable,
+        without a nonzero final value, or when 90 % is not reached within the
+        horizon.
     iae : ndarray
         Reference step: ``∫|1 - y| dt`` over the horizon; ``inf`` when the
         error does not settle to 0 (unstable, or P control).
