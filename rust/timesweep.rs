@@ -18,6 +18,7 @@ use crate::poly;
 use crate::prepared::Prepared;
 use crate::roots::PADE_ORDER;
 use crate::sim::{closed_loop, realise, Input};
+use crate::simd::Kernel;
 use crate::sweep::Stability;
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64 as C;
@@ -1279,42 +1280,32 @@ fn lanes<const N: usize, const L: usize>(
     steps: usize,
     visit: impl FnMut(usize, &Sample<L>),
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if L > 1 {
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the feature the copy was compiled for is present.
-            return unsafe { run_delay_avx512::<N, L>(st, kp, ki, steps, visit) };
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { run_delay_avx2::<N, L>(st, kp, ki, steps, visit) };
+    struct Run<'a, const N: usize, const L: usize, V> {
+        st: &'a DelayStep,
+        kp: [f64; L],
+        ki: [f64; L],
+        steps: usize,
+        visit: V,
+    }
+    impl<const N: usize, const L: usize, V: FnMut(usize, &Sample<L>)> Kernel for Run<'_, N, L, V> {
+        type Output = ();
+        #[inline(always)]
+        fn run(self) {
+            run_delay::<N, L>(self.st, self.kp, self.ki, self.steps, self.visit)
         }
     }
-    run_delay::<N, L>(st, kp, ki, steps, visit)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn run_delay_avx512<const N: usize, const L: usize>(
-    st: &DelayStep,
-    kp: [f64; L],
-    ki: [f64; L],
-    steps: usize,
-    visit: impl FnMut(usize, &Sample<L>),
-) {
-    run_delay::<N, L>(st, kp, ki, steps, visit)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn run_delay_avx2<const N: usize, const L: usize>(
-    st: &DelayStep,
-    kp: [f64; L],
-    ki: [f64; L],
-    steps: usize,
-    visit: impl FnMut(usize, &Sample<L>),
-) {
-    run_delay::<N, L>(st, kp, ki, steps, visit)
+    let run = Run::<N, L, _> {
+        st,
+        kp,
+        ki,
+        steps,
+        visit,
+    };
+    if L > 1 {
+        crate::simd::widest(run)
+    } else {
+        run.run()
+    }
 }
 
 /// One controller's load response without a delay, in lane 0: the closed
@@ -1428,42 +1419,32 @@ impl<const L: usize> Measurer<L> {
     /// is scratch. On the widest vectors the CPU has, with the same bits
     /// (see `lanes`).
     fn feed(&mut self, k0: usize, chunk: &Chunk<L>, len: [usize; L], work: &mut Work<L>) {
-        #[cfg(target_arch = "x86_64")]
-        if L > 1 {
-            if std::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the feature the copy was compiled for is present.
-                return unsafe { self.feed_avx512(k0, chunk, len, work) };
-            }
-            if std::is_x86_feature_detected!("avx2") {
-                // SAFETY: as above.
-                return unsafe { self.feed_avx2(k0, chunk, len, work) };
+        struct Feed<'a, const L: usize> {
+            m: &'a mut Measurer<L>,
+            k0: usize,
+            chunk: &'a Chunk<L>,
+            len: [usize; L],
+            work: &'a mut Work<L>,
+        }
+        impl<const L: usize> Kernel for Feed<'_, L> {
+            type Output = ();
+            #[inline(always)]
+            fn run(self) {
+                self.m.feed_lanes(self.k0, self.chunk, self.len, self.work)
             }
         }
-        self.feed_lanes(k0, chunk, len, work)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn feed_avx512(
-        &mut self,
-        k0: usize,
-        chunk: &Chunk<L>,
-        len: [usize; L],
-        work: &mut Work<L>,
-    ) {
-        self.feed_lanes(k0, chunk, len, work)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn feed_avx2(
-        &mut self,
-        k0: usize,
-        chunk: &Chunk<L>,
-        len: [usize; L],
-        work: &mut Work<L>,
-    ) {
-        self.feed_lanes(k0, chunk, len, work)
+        let feed = Feed {
+            m: self,
+            k0,
+            chunk,
+            len,
+            work,
+        };
+        if L > 1 {
+            crate::simd::widest(feed)
+        } else {
+            feed.run()
+        }
     }
 
     // Inlined with the trackers' passes, so the wide copies compile them
