@@ -775,7 +775,7 @@ impl<const L: usize> Scan<L> {
         self.sums = [0.0; L];
     }
 
-    /// The last step of lane l in `block` (from step 1) that passes `test`.
+    /// The last step in `block` (blocks from step 1) that passes `test`.
     fn last_in(block: usize, n: usize, test: impl Fn(usize) -> bool) -> Option<usize> {
         let start = 1 + block * BLOCK;
         (start..n.min(start + BLOCK)).rev().find(|&j| test(j))
