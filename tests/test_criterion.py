@@ -200,6 +200,21 @@ def test_frequency_grid_errors():
         hinfpi.sensitivity_peak(p, 0.5, 0.3, w=[1e-300, 1e-299])
 
 
+def test_gains_past_the_core_frequencies_name_the_gains():
+    # A PI zero ki/kp = 2e-150 put the default grid's low end at 2e-152 and a
+    # gain of 1e98 on 1/(s + 1) its top at 1e101: the errors named w, which
+    # was not given. Far below the plant's scales integral action keeps |S|
+    # near 0, so the grid starts within the core's range; J against numpy.
+    plant = hinfpi.Plant([1.0], [1.0, 2.0, 1.0])
+    J, _ = hinfpi.sensitivity_peak(plant, 0.5, 1e-150)
+    assert J == pytest.approx(dense_j(plant, 0.5, 1e-150, 1e-8, 1e3), rel=1e-9)
+    sw = hinfpi.sweep(plant, [0.4, 0.5], [1e-150, 1e-149])
+    for k, p in enumerate((0.4, 0.5)):
+        assert sw.J[0, k] == pytest.approx(dense_j(plant, p, 1e-150, 1e-8, 1e3), rel=1e-9)
+    with pytest.raises(ArgumentError, match="kp, ki: .*past the 1e\\+100 rad/s"):
+        hinfpi.sensitivity_peak(hinfpi.Plant([1.0], [1.0, 1.0]), 1e98, 0.0)
+
+
 def test_j_is_never_below_a_sample_of_its_own_grid():
     # Coarse grids beside a delay: Brent settled in a local minimum of |1 + L|
     # above the grid point's, and J came out below |S| at one of the grid's

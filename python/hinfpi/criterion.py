@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import finite_array, gain_pair, integer
 from .checks import check_plant, check_w1
 from .controller import PI, gains
+from .errors import ArgumentError
 from .family import Family
 from .plant import Plant, plant_frequencies
 
@@ -31,6 +32,9 @@ TAIL_DENSITY = 16
 
 #: Most points of the log-spaced part of the default frequency grid.
 MAX_GRID = 10**6
+
+#: The frequencies the core takes (``FREQUENCY_RANGE`` in ``rust/sweep.rs``).
+W_RANGE = (1e-100, 1e100)
 
 
 def frequency_grid(
@@ -74,7 +78,10 @@ def frequency_grid(
     roots, scales = plant_frequencies(plant)
     pi_zeros = np.abs(i[p != 0] / p[p != 0])
     low = min(scales + [z for z in pi_zeros.tolist() if z > 0])
-    w_lo = 1e-2 * low
+    # Far below the plant's scales integral action keeps |S| near 0: the grid
+    # need not start under the frequencies the core takes (ki/kp = 1e-310
+    # asked for 2e-312, and the error named w, which was not given).
+    w_lo = max(1e-2 * low, 1e3 * W_RANGE[0])
     kmax = float(np.max(np.abs(p), initial=0.0))
     imax = float(np.max(np.abs(i), initial=0.0))
     top = 1e6 * max(scales)
@@ -92,6 +99,12 @@ def frequency_grid(
         top = more[-1]
     loud = np.flatnonzero(bound > TAIL_GAIN)
     w_hi = 2.0 * probe[loud[-1]] if len(loud) else 100.0 * max(scales)
+    if w_hi > W_RANGE[1] and w1 > W_RANGE[1]:
+        raise ArgumentError(
+            f"kp, ki: |L| stays above {TAIL_GAIN:g} up to {w_hi / 2:.3g} rad/s, past the "
+            f"{W_RANGE[1]:g} rad/s the core's frequencies reach: gains this large "
+            f"(max |kp| = {kmax:.3g}, max |ki| = {imax:.3g}) are outside its range"
+        )
     w_hi = max(min(w_hi, w1), 1.01 * w_lo) if w_lo < w1 else w1
     w_lo = min(w_lo, w_hi / 1.01)
     parts = [np.geomspace(w_lo, w_hi, n)]
