@@ -37,13 +37,8 @@ pub fn modulus_bounds(p: &[f64], r: f64) -> (f64, f64) {
 /// p(s) and p'(s) together.
 #[inline]
 pub fn eval_with_derivative(p: &[f64], s: C) -> (C, C) {
-    let mut v = C::new(0.0, 0.0);
-    let mut d = C::new(0.0, 0.0);
-    for &c in p {
-        d = d * s + v;
-        v = v * s + c;
-    }
-    (v, d)
+    let (v, d) = eval_with_derivative_many(p, [s]);
+    (v[0], d[0])
 }
 
 /// `eval_with_derivative` at K points, their chains interleaved.

@@ -128,18 +128,6 @@ impl Quintic {
         self.0.iter().rev().fold(0.0, |acc, c| acc * t + c)
     }
 
-    /// `at` and `slope` together, by Horner: the two chains interleave.
-    #[inline(always)]
-    fn value_slope(&self, t: f64) -> (f64, f64) {
-        let c = &self.0;
-        let (mut v, mut d) = (c[5], 0.0);
-        for k in (0..5).rev() {
-            d = d * t + v;
-            v = v * t + c[k];
-        }
-        (v, d)
-    }
-
     /// d/dθ of `at`.
     fn slope(&self, t: f64) -> f64 {
         (1..6)
@@ -158,43 +146,62 @@ impl Quintic {
             let t = (k + 1) as f64 / 4.0;
             let v = self.at(t);
             if (prev.1 > 0.0) != (v > 0.0) && prev.1 != 0.0 {
-                *slot = self.newton(prev, (t, v));
+                let c = self.0.map(|v| [v]);
+                *slot = newton_many(&c, ([prev.0], [prev.1]), ([t], [v]), [true])[0];
             }
             prev = (t, v);
         }
         out.into_iter().filter(|t| !t.is_nan())
     }
+}
 
-    /// The root in (lo, hi), where the quintic has the sign of f_lo at lo
-    /// and the other at hi: Newton, bisecting where a step leaves the bracket.
-    fn newton(&self, (mut lo, f_lo): (f64, f64), (mut hi, f_hi): (f64, f64)) -> f64 {
-        let positive = f_lo > 0.0;
-        let mut t = lo + (hi - lo) * f_lo / (f_lo - f_hi);
-        for _ in 0..ROOT_ITERATIONS {
-            let (f, slope) = self.value_slope(t);
-            if f == 0.0 {
-                return t;
-            }
-            if (f > 0.0) == positive {
-                lo = t;
-            } else {
-                hi = t;
-            }
-            let step = t - f / slope;
-            let (next, width) = if step > lo && step < hi {
-                // Newton converges quadratically: after a step of
-                // CUT_STEP the next lies within about CUT_WIDTH.
-                (step, CUT_STEP)
-            } else {
-                (0.5 * (lo + hi), CUT_WIDTH)
-            };
-            if (next - t).abs() <= width || hi - lo <= CUT_WIDTH {
-                return next;
-            }
-            t = next;
+/// The roots of K quintics (coefficients lane by lane, `c[i][k]`), each in
+/// its bracket (lo, hi) where it has the sign of f_lo at lo and the other at
+/// hi, for the lanes `active`: Newton from the chord's root, bisecting where
+/// a step leaves the bracket, in lockstep across the lanes, which
+/// vectorises; each lane takes the steps it takes alone.
+#[inline(always)]
+fn newton_many<const K: usize>(
+    c: &[[f64; K]; 6],
+    (mut lo, f_lo): ([f64; K], [f64; K]),
+    (mut hi, f_hi): ([f64; K], [f64; K]),
+    active: [bool; K],
+) -> [f64; K] {
+    let positive = f_lo.map(|f| f > 0.0);
+    let mut t: [f64; K] =
+        std::array::from_fn(|k| lo[k] + (hi[k] - lo[k]) * f_lo[k] / (f_lo[k] - f_hi[k]));
+    let mut cut = t;
+    let mut done = active.map(|a| !a);
+    for _ in 0..ROOT_ITERATIONS {
+        if done.iter().all(|&d| d) {
+            break;
         }
-        t
+        for k in 0..K {
+            let (mut f, mut d) = (c[5][k], 0.0);
+            for row in c[..5].iter().rev() {
+                d = d * t[k] + f;
+                f = f * t[k] + row[k];
+            }
+            let zero = f == 0.0;
+            let above = (f > 0.0) == positive[k];
+            lo[k] = pick(above, t[k], lo[k]);
+            hi[k] = pick(above, hi[k], t[k]);
+            let step = t[k] - f / d;
+            let newton = step > lo[k] && step < hi[k];
+            // Newton converges quadratically: after a step of CUT_STEP the
+            // next lies within about CUT_WIDTH.
+            let next = pick(newton, step, 0.5 * (lo[k] + hi[k]));
+            let width = pick(newton, CUT_STEP, CUT_WIDTH);
+            let ends = (next - t[k]).abs() <= width || hi[k] - lo[k] <= CUT_WIDTH;
+            let live = !done[k];
+            cut[k] = pick(live & zero, t[k], pick(live & ends, next, cut[k]));
+            done[k] |= zero | ends;
+            t[k] = pick(done[k], t[k], next);
+            // Out of iterations: the last iterate.
+            cut[k] = pick(done[k], cut[k], t[k]);
+        }
     }
+    cut
 }
 
 impl Seg {
@@ -370,8 +377,7 @@ impl Seg {
 /// closed form without a sign change at the ends, else the antiderivative
 /// between the sign changes. A cut off by δ moves the integral by about
 /// |y'|δ², so the cuts need only CUT_WIDTH. The steps that cross once
-/// (most) find their cuts together, by `Quintic::newton`'s steps in lockstep
-/// across them, which vectorises: each takes the steps it takes alone.
+/// (most) find their cuts together (`newton_many`).
 #[inline(always)]
 fn abs_integrals<const K: usize>(segs: [Seg; K], count: usize) -> [f64; K] {
     // The coefficients lane by lane, and which steps cross once.
@@ -385,42 +391,8 @@ fn abs_integrals<const K: usize>(segs: [Seg; K], count: usize) -> [f64; K] {
         }
         once[k] = s.y0 * s.y1 <= 0.0 && s.crosses_once();
     }
-    // Newton from the chord's root, as `Quintic::newton` on (0, 1).
-    let (mut lo, mut hi, mut t, mut positive) = ([0.0; K], [1.0; K], [0.0; K], [false; K]);
-    for k in 0..K {
-        let (f_lo, f_hi) = (segs[k].y0, segs[k].y1);
-        positive[k] = f_lo > 0.0;
-        t[k] = f_lo / (f_lo - f_hi);
-    }
-    let mut cut = t;
-    let mut done = once.map(|o| !o);
-    for _ in 0..ROOT_ITERATIONS {
-        if done.iter().all(|&d| d) {
-            break;
-        }
-        for k in 0..K {
-            let (mut f, mut d) = (c[5][k], 0.0);
-            for row in c[..5].iter().rev() {
-                d = d * t[k] + f;
-                f = f * t[k] + row[k];
-            }
-            let zero = f == 0.0;
-            let above = (f > 0.0) == positive[k];
-            lo[k] = pick(above, t[k], lo[k]);
-            hi[k] = pick(above, hi[k], t[k]);
-            let step = t[k] - f / d;
-            let newton = step > lo[k] && step < hi[k];
-            let next = pick(newton, step, 0.5 * (lo[k] + hi[k]));
-            let width = pick(newton, CUT_STEP, CUT_WIDTH);
-            let ends = (next - t[k]).abs() <= width || hi[k] - lo[k] <= CUT_WIDTH;
-            let live = !done[k];
-            cut[k] = pick(live & zero, t[k], pick(live & ends, next, cut[k]));
-            done[k] |= zero | ends;
-            t[k] = pick(done[k], t[k], next);
-            // Out of iterations: the last iterate, as `Quintic::newton`.
-            cut[k] = pick(done[k], cut[k], t[k]);
-        }
-    }
+    let (f_lo, f_hi) = (segs.map(|s| s.y0), segs.map(|s| s.y1));
+    let cut = newton_many(&c, ([0.0; K], f_lo), ([1.0; K], f_hi), once);
     let mut out = [0.0; K];
     for k in 0..count {
         let s = &segs[k];
@@ -451,7 +423,7 @@ fn abs_integrals<const K: usize>(segs: [Seg; K], count: usize) -> [f64; K] {
 }
 
 /// Width in θ a cut of ∫|y| at a sign change is found to (see `abs_integrals`),
-/// and the Newton step after which it is (see `Quintic::newton`).
+/// and the Newton step after which it is (see `newton_many`).
 const CUT_WIDTH: f64 = 1e-8;
 const CUT_STEP: f64 = 1e-5;
 
@@ -590,7 +562,7 @@ impl<const L: usize> Signal<L> {
                     let (a, b) = (y0[l] - fin[l], y1[l] - fin[l]);
                     let (sd, se) = (d0[l].abs() + d1[l].abs(), e0[l].abs() + e1[l].abs());
                     let (aa, bb) = (a.abs(), b.abs());
-                    let bound = if aa > bb { aa } else { bb } + slope * sd + curve * se;
+                    let bound = reach(aa, bb, sd, se, slope, curve);
                     let c = crest_bound::<MAGNITUDE>(y0[l], y1[l], sd, se, slope, curve);
                     let p1 = crest::<MAGNITUDE>(y1[l]);
                     let turning = valid & (d0[l] * d1[l] < 0.0);
@@ -727,9 +699,22 @@ fn crest_bound<const MAGNITUDE: bool>(
     slope: f64,
     curve: f64,
 ) -> f64 {
-    let (p0, p1) = (crest::<MAGNITUDE>(y0), crest::<MAGNITUDE>(y1));
-    let v = if p0 > p1 { p0 } else { p1 } + slope * slopes + curve * curves;
+    let v = reach(
+        crest::<MAGNITUDE>(y0),
+        crest::<MAGNITUDE>(y1),
+        slopes,
+        curves,
+        slope,
+        curve,
+    );
     v + 1e-12 * v.abs()
+}
+
+/// The larger of a step's ends plus what its slopes and curvatures can add
+/// in between, as `Seg::bound` (slope = 0.2 h, curve = 0.0175 h²).
+#[inline(always)]
+fn reach(p0: f64, p1: f64, slopes: f64, curves: f64, slope: f64, curve: f64) -> f64 {
+    (if p0 > p1 { p0 } else { p1 }) + slope * slopes + curve * curves
 }
 
 /// Steps per block of a tracker's scan.
@@ -954,9 +939,9 @@ impl<const L: usize> Tracker<L> {
             // Looser than the test below, which it only narrows.
             let may_peak = |j: usize| {
                 let (a, b) = ((y[j - 1][l] - fin[l]).abs(), (y[j][l] - fin[l]).abs());
-                let bound = if a > b { a } else { b }
-                    + slope * (right[j - 1][l].abs() + left[j][l].abs())
-                    + curve * (right2[j - 1][l].abs() + left2[j][l].abs());
+                let slopes = right[j - 1][l].abs() + left[j][l].abs();
+                let curves = right2[j - 1][l].abs() + left2[j][l].abs();
+                let bound = reach(a, b, slopes, curves, slope, curve);
                 valid(j) && right[j - 1][l] * left[j][l] < 0.0 && bound * (1.0 + 2e-12) > lim[l]
             };
             latest[l] = (0..scan.turn.len())
