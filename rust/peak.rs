@@ -5,6 +5,7 @@ use crate::criterion::FrequencyData;
 use crate::plant::Plant;
 use crate::poly;
 use crate::screen::TURN;
+use crate::simd::Kernel;
 use num_complex::Complex64 as C;
 
 /// |1 + L(jω)|² and its ω-derivative at grid point k, from the stored G, G'.
@@ -515,10 +516,22 @@ struct Batch {
 }
 
 fn lanes(plant: &Plant, fd: &FrequencyData, b: &Batch, w1: f64) -> [Option<(f64, f64)>; LANES] {
-    crate::simd::widest(
+    // A struct, not a closure: a closure this large is compiled on its own,
+    // for SSE2 (see `simd::Kernel`).
+    struct Run<'a> {
+        plant: &'a Plant,
+        fd: &'a FrequencyData,
+        b: &'a Batch,
+        w1: f64,
+    }
+    impl Kernel for Run<'_> {
+        type Output = [Option<(f64, f64)>; LANES];
         #[inline(always)]
-        || lanes_body(plant, fd, b, w1),
-    )
+        fn run(self) -> Self::Output {
+            lanes_body(self.plant, self.fd, self.b, self.w1)
+        }
+    }
+    crate::simd::widest(Run { plant, fd, b, w1 })
 }
 
 /// The usual path of `refine_peak` in lanes, in passes that each vectorise:

@@ -1446,7 +1446,6 @@ impl<const L: usize> Measurer<L> {
         let load = &chunk.load;
         let [y, right, left, right2, left2] = load.views();
         let integral = &chunk.integral[..y.len()];
-        refs.clear();
         let pairs = [
             (y, integral),
             (right, y),
@@ -1455,12 +1454,13 @@ impl<const L: usize> Measurer<L> {
             (left2, left),
         ];
         let n = y.len();
+        // Sized, then written in a plain loop: `extend` is not inlined, so
+        // it would run outside the wide copies, on the baseline vectors.
         for (out, (a, b)) in refs.fields().into_iter().zip(pairs) {
-            out.extend(
-                a[..n].iter().zip(&b[..n]).map(|(a, b)| {
-                    std::array::from_fn(|l| scale[l] * (kp[l] * a[l] + ki[l] * b[l]))
-                }),
-            );
+            out.resize(n, [0.0; L]);
+            for ((o, a), b) in out.iter_mut().zip(&a[..n]).zip(&b[..n]) {
+                *o = std::array::from_fn(|l| scale[l] * (kp[l] * a[l] + ki[l] * b[l]));
+            }
         }
         self.rt.feed(k0, refs, len, scan);
         self.lt.feed(k0, load, len, scan);
