@@ -16,8 +16,10 @@ use rayon::prelude::*;
 
 /// Sampling of the complex-root boundary, as a fraction of the window's
 /// spans; a piece of the curve is trusted to stay within its own length
-/// (and at least this) of its chord.
-const TOL: f64 = 1e-3;
+/// (and at least the tolerance) of its chord. The tolerance follows the
+/// grid, a quarter of its step within these bounds: a crossing costs about
+/// 3·tol·n counts on a row of n points, and sampling costs 1/tol (serial).
+const TOL: (f64, f64) = (2.5e-4, 1e-3);
 const MAX_POINTS: usize = 400_000;
 
 /// Where the boundary curves of one D-region may cross the rows of a window.
@@ -28,6 +30,7 @@ pub struct Boundaries {
     /// Straight boundaries a·kp + b·ki + c = 0 (real-root).
     lines: Vec<(f64, f64, f64)>,
     window: Window,
+    tol: f64,
 }
 
 /// A kp interval of a row in which a boundary may cross it.
@@ -40,8 +43,15 @@ impl Boundaries {
     /// point must be counted.
     ///
     /// A piece of curve between samples is taken to stay within its own
-    /// length of its chord; pieces near the window are split to TOL.
-    pub fn new(plant: &Prepared, region: DRegion, window: Window) -> Result<Option<Self>> {
+    /// length of its chord; pieces near the window are split to the
+    /// tolerance for rows of about `n` points (`TOL`).
+    pub fn new(
+        plant: &Prepared,
+        region: DRegion,
+        window: Window,
+        n: usize,
+    ) -> Result<Option<Self>> {
+        let tol = (0.25 / n.max(1) as f64).clamp(TOL.0, TOL.1);
         let p = plant.plant();
         if p.relative_degree() == 0 {
             return Ok(None);
@@ -55,7 +65,7 @@ impl Boundaries {
             if t1 <= t0 {
                 continue;
             }
-            let pts = sample_crb(p, edge, (t0, t1), &window, TOL, MAX_POINTS)?;
+            let pts = sample_crb(p, edge, (t0, t1), &window, tol, MAX_POINTS)?;
             let at = |t: f64| {
                 let (kp, ki) = crb_point(p, edge.point(t));
                 [t, kp, ki]
@@ -67,7 +77,7 @@ impl Boundaries {
             for q in pts.windows(2) {
                 stack.push((q[0], q[1], 0u32));
                 while let Some((a, b, depth)) = stack.pop() {
-                    match piece_box(&window, a, b) {
+                    match piece_box(&window, a, b, tol) {
                         Piece::Off => {}
                         Piece::Box(bx) => boxes.push(bx),
                         Piece::Long if depth < 60 && splits < MAX_POINTS => {
@@ -91,6 +101,7 @@ impl Boundaries {
             boxes,
             lines,
             window,
+            tol,
         }))
     }
 
@@ -113,10 +124,10 @@ impl Boundaries {
         for &(a, b, c) in &self.lines {
             for (row, &y) in rows.iter_mut().zip(ki) {
                 let Some(list) = row else { continue };
-                // The line, TOL of the spans either side (far above the
+                // The line, tol of the spans either side (far above the
                 // rounding of its coefficients); a line close to a row's
                 // direction gets an interval as wide as the row, or more.
-                let reach = (TOL * (a.abs() * w + b.abs() * h)).max(1e-300);
+                let reach = (self.tol * (a.abs() * w + b.abs() * h)).max(1e-300);
                 if a == 0.0 {
                     if (b * y + c).abs() <= reach {
                         *row = None;
@@ -143,20 +154,20 @@ impl Boundaries {
 enum Piece {
     /// Its box, grown by its length, misses the window.
     Off,
-    /// Short, and its box (grown by its length, at least TOL) meets the window.
+    /// Short, and its box (grown by its length, at least tol) meets the window.
     Box([f64; 4]),
     /// Too long to bound the curve (or not finite): split it.
     Long,
 }
 
 /// The piece of the curve between samples a and b ((t, kp, ki) each).
-fn piece_box(window: &Window, a: [f64; 3], b: [f64; 3]) -> Piece {
+fn piece_box(window: &Window, a: [f64; 3], b: [f64; 3], tol: f64) -> Piece {
     let (w, h) = (window.kp.1 - window.kp.0, window.ki.1 - window.ki.0);
     let len = ((a[1] - b[1]) / w).hypot((a[2] - b[2]) / h);
     if !len.is_finite() {
         return Piece::Long;
     }
-    let grow = len.max(TOL);
+    let grow = len.max(tol);
     let bx = [
         a[1].min(b[1]) - grow * w,
         a[1].max(b[1]) + grow * w,
@@ -167,7 +178,7 @@ fn piece_box(window: &Window, a: [f64; 3], b: [f64; 3]) -> Piece {
         && bx[0] <= window.kp.1
         && bx[3] >= window.ki.0
         && bx[2] <= window.ki.1;
-    match (meets, len <= TOL) {
+    match (meets, len <= tol) {
         (false, _) => Piece::Off,
         (true, true) => Piece::Box(bx),
         (true, false) => Piece::Long,
@@ -270,7 +281,7 @@ pub fn settle(
     if kp.len() == ki.len() && kp.len() >= crate::PARALLEL_THRESHOLD && m.costly() {
         crate::check_finite(kp, ki)?;
         if let Some(b) = window_of(kp, ki)
-            .map(|w| Boundaries::new(plant, m.region(), w))
+            .map(|w| Boundaries::new(plant, m.region(), w, kp.len().isqrt()))
             .transpose()?
             .flatten()
         {
@@ -340,7 +351,7 @@ mod tests {
         let ki: Vec<f64> = (0..n)
             .map(|i| window.ki.0 + (window.ki.1 - window.ki.0) * i as f64 / (n - 1) as f64)
             .collect();
-        let b = Boundaries::new(&p, region, window).unwrap().unwrap();
+        let b = Boundaries::new(&p, region, window, n).unwrap().unwrap();
         let rows = b.rows(&ki);
         let mut ws = Workspace::default();
         let (mut inside, mut counted) = (0, 0);

@@ -265,7 +265,7 @@ fn grid_rows(plant: &Prepared, m: &Membership, kp: &[f64], ki: &[f64]) -> Result
     let Some(window) = raster::window_of(kp, ki) else {
         return Ok(None);
     };
-    Ok(Boundaries::new(plant, m.region(), window)?.map(|b| b.rows(ki)))
+    Ok(Boundaries::new(plant, m.region(), window, kp.len())?.map(|b| b.rows(ki)))
 }
 
 type GridRows = Option<Vec<Option<Vec<Interval>>>>;
