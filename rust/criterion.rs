@@ -304,14 +304,7 @@ fn tile_body<const FMA: bool, L: Controllers>(
                 // No controller of the group can go lower here, or later.
                 break;
             }
-            let mut bm = [f64::INFINITY; GROUP];
-            for k in start..(start + BLOCK).min(nf) {
-                let f = l.at(fd, k);
-                for i in 0..GROUP {
-                    let v = L::value::<FMA>(f, p[i]);
-                    bm[i] = if v < bm[i] { v } else { bm[i] };
-                }
-            }
+            let bm = block_minima::<FMA, L>(fd, l, &p, start..(start + BLOCK).min(nf));
             for i in 0..GROUP {
                 // Ties go to the earlier block, as in a scan in order.
                 if bm[i] < gm[i] || (bm[i] == gm[i] && start < gat[i]) {
@@ -373,6 +366,51 @@ fn tile_body<const FMA: bool, L: Controllers>(
             }
         }
     }
+}
+
+/// Sets of minima that `block_minima` interleaves.
+const SETS: usize = 2;
+
+/// Each controller's least value over the frequencies `ks`. The compiler
+/// keeps the minima in memory (a store and a reload per frequency), so the
+/// frequencies go by turns into SETS sets, each with SETS steps to settle;
+/// the least of all is the same in any order.
+#[inline(always)]
+fn block_minima<const FMA: bool, L: Controllers>(
+    fd: &FrequencyData,
+    l: &L,
+    p: &[L::Param; GROUP],
+    ks: std::ops::Range<usize>,
+) -> [f64; GROUP] {
+    #[inline(always)]
+    fn lower<const FMA: bool, L: Controllers>(
+        a: &mut [f64; GROUP],
+        f: L::Frequency,
+        p: &[L::Param; GROUP],
+    ) {
+        for i in 0..GROUP {
+            let v = L::value::<FMA>(f, p[i]);
+            a[i] = if v < a[i] { v } else { a[i] };
+        }
+    }
+    let mut acc = [[f64::INFINITY; GROUP]; SETS];
+    let mut k = ks.start;
+    while k + SETS <= ks.end {
+        for (s, a) in acc.iter_mut().enumerate() {
+            lower::<FMA, L>(a, l.at(fd, k + s), p);
+        }
+        k += SETS;
+    }
+    for (k, a) in (k..ks.end).zip(&mut acc) {
+        lower::<FMA, L>(a, l.at(fd, k), p);
+    }
+    let (first, rest) = acc.split_first_mut().expect("SETS > 0");
+    for b in rest {
+        for i in 0..GROUP {
+            first[i] = if b[i] < first[i] { b[i] } else { first[i] };
+        }
+    }
+    *first
 }
 
 /// A group of controllers, as `tile_body` scans it: its parameters, and
