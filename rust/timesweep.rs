@@ -1446,21 +1446,23 @@ impl<const L: usize> Measurer<L> {
         let load = &chunk.load;
         let [y, right, left, right2, left2] = load.views();
         let integral = &chunk.integral[..y.len()];
-        let pairs = [
-            (y, integral),
-            (right, y),
-            (left, y),
-            (right2, right),
-            (left2, left),
-        ];
         let n = y.len();
-        // Sized, then written in a plain loop: `extend` is not inlined, so
-        // it would run outside the wide copies, on the baseline vectors.
-        for (out, (a, b)) in refs.fields().into_iter().zip(pairs) {
-            out.resize(n, [0.0; L]);
-            for ((o, a), b) in out.iter_mut().zip(&a[..n]).zip(&b[..n]) {
-                *o = std::array::from_fn(|l| scale[l] * (kp[l] * a[l] + ki[l] * b[l]));
-            }
+        // Sized, then one pass over the samples, each written whole:
+        // `extend` ran outside the wide copies, and a loop per field was
+        // vectorised across samples, with scatters.
+        for f in refs.fields() {
+            f.resize(n, [0.0; L]);
+        }
+        let [ry, rr, rl, rr2, rl2] = refs.fields();
+        let mix = |a: &[f64; L], b: &[f64; L]| -> [f64; L] {
+            std::array::from_fn(|l| scale[l] * (kp[l] * a[l] + ki[l] * b[l]))
+        };
+        for j in 0..n {
+            ry[j] = mix(&y[j], &integral[j]);
+            rr[j] = mix(&right[j], &y[j]);
+            rl[j] = mix(&left[j], &y[j]);
+            rr2[j] = mix(&right2[j], &right[j]);
+            rl2[j] = mix(&left2[j], &left[j]);
         }
         self.rt.feed(k0, refs, len, scan);
         self.lt.feed(k0, load, len, scan);
