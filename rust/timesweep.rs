@@ -486,7 +486,7 @@ impl<const L: usize> Signal<L> {
         ]
     }
 
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, p: &Point<L>) {
         let [y, right, left, right2, left2] = self.fields();
         y.push(p.y);
@@ -648,7 +648,8 @@ struct Chunk<const L: usize> {
 }
 
 impl<const L: usize> Chunk<L> {
-    #[inline]
+    // Both pushes run once a step in the simulation's wide copies.
+    #[inline(always)]
     fn push(&mut self, s: &Sample<L>) {
         self.load.push(&s.load);
         self.integral.push(s.integral);
@@ -1577,15 +1578,24 @@ impl Simulator<'_> {
         let mut k0 = 0;
         let Group { kp, ki, h, steps } = g;
         let longest = steps.into_iter().max().unwrap_or(0);
-        self.run(kp, ki, (h, longest), sc, |k, s| {
-            chunk.push(s);
-            if chunk.len() == CHUNK || k == longest {
-                let len = steps.map(|n| (n + 1).saturating_sub(k0).min(chunk.len()));
-                feed(k0, chunk, len);
-                k0 = k;
-                chunk.keep_last();
-            }
-        });
+        // Inlined into the simulation's wide copies: on its own it was
+        // compiled for SSE2 (its pushes are six stores a step).
+        self.run(
+            kp,
+            ki,
+            (h, longest),
+            sc,
+            #[inline(always)]
+            |k, s| {
+                chunk.push(s);
+                if chunk.len() == CHUNK || k == longest {
+                    let len = steps.map(|n| (n + 1).saturating_sub(k0).min(chunk.len()));
+                    feed(k0, chunk, len);
+                    k0 = k;
+                    chunk.keep_last();
+                }
+            },
+        );
     }
 
     /// Both responses' measures of a group of controllers.
