@@ -8,17 +8,20 @@ On the CSTR with the exact delay, over a 400 s horizon, reference and load steps
 * a loop of python-control's step_response on a Pade(10) model of the delay,
   reference and load, per controller (timed on --control controllers);
 * a numpy RK4 vectorised over all controllers at once (both steps stacked),
-  a delay buffer with linear interpolation, step delay/16: the strong baseline.
+  a delay buffer with linear interpolation, step delay/16, taking the same
+  seven measures as time_sweep: the strong baseline. It also runs taking
+  only the settling time and the load peak (the comparison of earlier
+  sessions), beside it.
 
 Ratios are controllers per second against controllers per second. Each
-method's settling time is compared with a fine solve (time_sweep, 20000 steps)
+method's measures are compared with a fine solve (time_sweep, 20000 steps)
 on a few controllers, so speed is not bought with accuracy (those settling
 within one of our steps of the horizon's end are left out: the runs end up to
-a step apart). Beside the fixed
-comparison, the numpy RK4 runs again with its step refined --refine times
-(delay/(16·refine)): its rate and error there, and the ratio at that setting,
-where time_sweep is still the more accurate. --big N also runs an N x N sweep
-in a subprocess and reports its peak memory.
+a step apart). Beside the fixed comparison, the numpy RK4 runs again with
+its step refined --refine times (delay/(16·refine), settling and load peak
+only): its rate and error there, and the ratio at that setting, where
+time_sweep is still the more accurate. --big N also runs an N x N sweep in a
+subprocess and reports its peak memory.
 """
 
 from __future__ import annotations
@@ -35,10 +38,12 @@ import control
 import numpy as np
 
 import hinfpi
-from hinfpi.timesweep import measure_pairs
+from hinfpi.timesweep import MEASURES, measure_pairs
 
 HORIZON = 400.0
 BAND = 0.02
+#: The measures compared (time_sweep also gives each run's horizon and step).
+SEVEN = MEASURES[:7]
 
 
 def grid(plant, n):
@@ -72,9 +77,12 @@ def control_loop(plant, kp, ki):
     return np.array(out)
 
 
-def numpy_rk4(plant, kp, ki, per_delay=16):
+def numpy_rk4(plant, kp, ki, per_delay=16, every=True):
     """All controllers at once: reference and load stacked, RK4 with the
-    delayed input linearly interpolated from a ring buffer; settling times
+    delayed input linearly interpolated from a ring buffer. Columns: the
+    seven measures of MEASURES (``every``), each as a user would take it
+    (trapezoidal IAE, crossings linearly interpolated, the load's band from
+    its peak once the run is over); else settling time and load peak only,
     tracked as the run goes."""
     a, b, c, _ = control.ssdata(control.tf2ss(plant.num, plant.den))
     b, c = b.ravel(), c.ravel()
@@ -82,26 +90,49 @@ def numpy_rk4(plant, kp, ki, per_delay=16):
     i = np.concatenate([ki, ki])
     r = np.concatenate([np.ones_like(kp), np.zeros_like(kp)])
     d = 1.0 - r
-    m = len(p)
+    m, half = len(p), len(kp)
     h = plant.delay / per_delay
     n = int(round(HORIZON / h))
     x = np.zeros((len(b), m))
     z = np.zeros(m)
     ring = np.zeros((per_delay + 1, m))
-    last_out = np.zeros(m)
-    prev_dev = np.zeros(m)
-    peak = np.zeros(m)
+    last_out = np.zeros(half)
+    prev_dev = np.zeros(half)
+    peak = np.zeros(half)
+    # Final values: 1 for the reference; the load's is 0 with integral action.
+    g0 = plant.num[-1] / plant.den[-1]
+    fin = np.concatenate([np.ones(half), np.where(ki != 0, 0.0, g0 / (1.0 + kp * g0))])
+    if every:
+        top = np.full(half, -np.inf)
+        rise = np.full((2, half), np.nan)
+        iae, prev_e, prev_y = np.zeros(m), np.abs(fin), np.zeros(half)
+        load_dev = np.empty((n + 1, half))
     for k in range(n + 1):
         y = c @ x
         ring[k % (per_delay + 1)] = p * (r - y) + i * z + d
-        dev = np.abs(y - 1.0)
+        yr = y[:half]
+        dev = np.abs(yr - 1.0)
         out = dev > BAND
         # Linear interpolation of the exit between the last out sample and this one.
         exits = ~out & (prev_dev > BAND)
-        last_out = np.where(exits, (k - 1) * h + (prev_dev - BAND) * h / (prev_dev - dev), last_out)
-        last_out = np.where(out, np.inf, last_out)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at = (k - 1) * h + (prev_dev - BAND) * h / (prev_dev - dev)
+        last_out = np.where(out, np.inf, np.where(exits, at, last_out))
         prev_dev = dev
-        peak = np.maximum(peak, np.abs(y))
+        if every:
+            e = np.abs(y - fin)
+            top = np.maximum(top, yr)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                for j, level in enumerate((0.1, 0.9)):
+                    new = np.isnan(rise[j]) & (yr >= level)
+                    at = (k - 1) * h + (level - prev_y) * h / (yr - prev_y)
+                    rise[j] = np.where(new, at, rise[j])
+            if k:
+                iae += 0.5 * h * (e + prev_e)
+            prev_e, prev_y = e, yr
+            load_dev[k] = e[half:]
+        else:
+            peak = np.maximum(peak, np.abs(y[half:]))
         if k == n:
             break
         if k >= per_delay:
@@ -120,8 +151,32 @@ def numpy_rk4(plant, kp, ki, per_delay=16):
         l4 = r - c @ (x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         z = z + h / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
-    half = len(kp)
-    return np.column_stack([last_out[:half], peak[half:]])
+    if not every:
+        return np.column_stack([last_out, peak])
+    # The load's recovery: its last exit from the band about its final value
+    # that follows its peak (inf if still out at the end).
+    load_peak = load_dev.max(axis=0)
+    lim = BAND * load_peak
+    out = load_dev > lim
+    last = n - np.argmax(out[::-1], axis=0)
+    last = np.where(out.any(axis=0), last, -1)
+    cols = np.arange(half)
+    k = np.clip(last, 0, n - 1)
+    a0, a1 = load_dev[k, cols], load_dev[k + 1, cols]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        recovery = np.where(last < 0, 0.0, k * h + (a0 - lim) * h / (a0 - a1))
+    recovery = np.where(last == n, np.inf, recovery)
+    return np.column_stack(
+        [
+            last_out,
+            np.maximum(top - 1.0, 0.0) * 100.0,
+            rise[1] - rise[0],
+            iae[:half],
+            iae[half:],
+            load_peak,
+            recovery,
+        ]
+    )
 
 
 def big(n):
@@ -174,22 +229,52 @@ def main() -> None:
     numpy_rate = len(sp) / (time.perf_counter() - t)
 
     t = time.perf_counter()
-    rk_fine = numpy_rk4(plant, sp, si, per_delay=16 * args.refine)
+    rk_few = numpy_rk4(plant, sp, si, every=False)
+    numpy_few_rate = len(sp) / (time.perf_counter() - t)
+
+    t = time.perf_counter()
+    rk_fine = numpy_rk4(plant, sp, si, per_delay=16 * args.refine, every=False)
     numpy_fine_rate = len(sp) / (time.perf_counter() - t)
 
     # Accuracy against a fine solve on the controllers python-control ran.
-    fine = measure_pairs(plant, sp[pick], si[pick], t=HORIZON, steps=20000)["settling_time"]
+    # Each run ends at the first sample at or past t = 400, ours up to a step
+    # later, numpy's up to half a step either side: the IAE runs to there.
+    # So each method is compared with a fine solve ending where its own run
+    # ends (the fine step divides both).
     ours = measure_pairs(plant, sp[pick], si[pick], t=HORIZON)
-    mine = ours["settling_time"]
-    # Each run ends at the first sample at or past t = 400, up to a step later
-    # (the fine one 0.02 s, ours up to a step): a response still leaving the
-    # band in between has two right answers. Those controllers are left out,
-    # for every method alike, and counted.
-    finite = np.isfinite(fine) & (fine < HORIZON - ours["step"])
+    h_np = plant.delay / 16
+    ends = {
+        "time_sweep": np.ceil(HORIZON / ours["step"] - 1e-9) * ours["step"],
+        "numpy_rk4": np.full(len(pick), round(HORIZON / h_np) * h_np),
+    }
 
-    def err(x):
-        return float(np.max(np.abs(x[finite] - fine[finite]) / fine[finite]))
+    def fine_to(end):
+        runs = [
+            measure_pairs(plant, sp[[j]], si[[j]], t=float(e), steps=20000)
+            for j, e in zip(pick, end, strict=True)
+        ]
+        got = {name: np.concatenate([r[name] for r in runs]) for name in MEASURES}
+        got["end"] = np.ceil(got["horizon"] / got["step"] - 1e-9) * got["step"]
+        return got
 
+    fine = {method: fine_to(end) for method, end in ends.items()}
+    # A response still leaving the band near the end has two right answers
+    # (the runs end up to a step apart): such controllers are left out, for
+    # every method alike, and counted.
+    settles = fine["time_sweep"]["settling_time"]
+    finite = np.isfinite(settles) & (settles < HORIZON - ours["step"])
+
+    def err(x, name="settling_time", method="time_sweep"):
+        """Largest error against the fine solve: relative, in %-points for
+        overshoot; inf where one of them is finite and the other not."""
+        want, got = fine[method][name][finite], x[finite]
+        both = np.isfinite(want) & np.isfinite(got)
+        if np.any(np.isfinite(want) != np.isfinite(got)):
+            return float("inf")
+        scale = 100.0 if name == "overshoot" else np.abs(want[both])
+        return float(np.max(np.abs(got[both] - want[both]) / scale, initial=0.0))
+
+    ends_off = max(float(np.max(np.abs(fine[m]["end"] - e))) for m, e in ends.items())
     result = {
         "plant": "cstr, exact delay",
         "horizon": HORIZON,
@@ -200,13 +285,22 @@ def main() -> None:
         "numpy_rk4_controllers_per_s": round(numpy_rate),
         "ratio_vs_control": round(ours_rate / control_rate),
         "ratio_vs_numpy_rk4": round(ours_rate / numpy_rate, 1),
-        "settling_compared": f"{int(finite.sum())} of {len(pick)}",
-        "settling_rel_error": {
-            "time_sweep": err(mine),
-            "control_pade10": err(ctrl[:, 0]),
-            "numpy_rk4": err(rk[pick, 0]),
+        "compared": f"{int(finite.sum())} of {len(pick)}",
+        "rel_error": {
+            name: {
+                "time_sweep": err(ours[name], name),
+                "numpy_rk4": err(rk[pick, j], name, "numpy_rk4"),
+            }
+            for j, name in enumerate(SEVEN)
         },
-        f"numpy_rk4_step_delay_over_{16 * args.refine}": {
+        "fine_solves_end_within_s": ends_off,
+        "settling_rel_error_control_pade10": err(ctrl[:, 0]),
+        "numpy_rk4_settling_and_load_peak_only": {
+            "controllers_per_s": round(numpy_few_rate),
+            "settling_rel_error": err(rk_few[pick, 0], method="numpy_rk4"),
+            "ratio_time_sweep": round(ours_rate / numpy_few_rate, 1),
+        },
+        f"numpy_rk4_step_delay_over_{16 * args.refine}_settling_and_load_peak_only": {
             "controllers_per_s": round(numpy_fine_rate, 1),
             "settling_rel_error": err(rk_fine[pick, 0]),
             "ratio_time_sweep": round(ours_rate / numpy_fine_rate, 1),
