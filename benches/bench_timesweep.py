@@ -9,9 +9,9 @@ On the CSTR with the exact delay, over a 400 s horizon, reference and load steps
   reference and load, per controller (timed on --control controllers);
 * a numpy RK4 vectorised over all controllers at once (both steps stacked),
   a delay buffer with linear interpolation, step delay/16, taking the same
-  seven measures as time_sweep: the strong baseline. It also runs taking
-  only the settling time and the load peak (the comparison of earlier
-  sessions), beside it.
+  seven measures as time_sweep as it goes: the strong baseline. It also
+  runs taking only the settling time and the load peak (the comparison of
+  earlier sessions).
 
 Ratios are controllers per second against controllers per second. Each
 method's measures are compared with a fine solve (time_sweep, 20000 steps)
@@ -52,17 +52,6 @@ def grid(plant, n):
     return kp, ki
 
 
-def last_exit(t, y, fin, lim):
-    out = np.flatnonzero(np.abs(y - fin) > lim)
-    if len(out) == 0:
-        return 0.0
-    k = out[-1]
-    if k == len(t) - 1:
-        return np.inf
-    a, b = abs(y[k] - fin), abs(y[k + 1] - fin)
-    return t[k] + (a - lim) * (t[k + 1] - t[k]) / (a - b)
-
-
 def control_loop(plant, kp, ki):
     """Per controller: python-control on the Pade(10) model, both steps."""
     model = plant.approximate(hinfpi.Pade(10))
@@ -73,66 +62,30 @@ def control_loop(plant, kp, ki):
         c = control.tf([p, i], [1.0, 0.0])
         yr = np.squeeze(control.step_response(control.feedback(c * g, 1), t).outputs)
         yd = np.squeeze(control.step_response(control.feedback(g, c), t).outputs)
-        out.append((last_exit(t, yr, 1.0, BAND), np.abs(yd).max()))
+        out.append((last_exit(np.abs(yr - 1.0)[:, None], BAND, t[1])[0], np.abs(yd).max()))
     return np.array(out)
 
 
-def numpy_rk4(plant, kp, ki, per_delay=16, every=True):
-    """All controllers at once: reference and load stacked, RK4 with the
-    delayed input linearly interpolated from a ring buffer. Columns: the
-    seven measures of MEASURES (``every``), each as a user would take it
-    (trapezoidal IAE, crossings linearly interpolated, the load's band from
-    its peak once the run is over); else settling time and load peak only,
-    tracked as the run goes."""
+def rk4_run(plant, kp, ki, per_delay, visit):
+    """All controllers at once: reference and load stacked (the first and the
+    second half of the columns), RK4 with the delayed input linearly
+    interpolated from a ring buffer; visit(k, y) at every sample."""
     a, b, c, _ = control.ssdata(control.tf2ss(plant.num, plant.den))
     b, c = b.ravel(), c.ravel()
     p = np.concatenate([kp, kp])
     i = np.concatenate([ki, ki])
     r = np.concatenate([np.ones_like(kp), np.zeros_like(kp)])
     d = 1.0 - r
-    m, half = len(p), len(kp)
+    m = len(p)
     h = plant.delay / per_delay
     n = int(round(HORIZON / h))
     x = np.zeros((len(b), m))
     z = np.zeros(m)
     ring = np.zeros((per_delay + 1, m))
-    last_out = np.zeros(half)
-    prev_dev = np.zeros(half)
-    peak = np.zeros(half)
-    # Final values: 1 for the reference; the load's is 0 with integral action.
-    g0 = plant.num[-1] / plant.den[-1]
-    fin = np.concatenate([np.ones(half), np.where(ki != 0, 0.0, g0 / (1.0 + kp * g0))])
-    if every:
-        top = np.full(half, -np.inf)
-        rise = np.full((2, half), np.nan)
-        iae, prev_e, prev_y = np.zeros(m), np.abs(fin), np.zeros(half)
-        load_dev = np.empty((n + 1, half))
     for k in range(n + 1):
         y = c @ x
         ring[k % (per_delay + 1)] = p * (r - y) + i * z + d
-        yr = y[:half]
-        dev = np.abs(yr - 1.0)
-        out = dev > BAND
-        # Linear interpolation of the exit between the last out sample and this one.
-        exits = ~out & (prev_dev > BAND)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            at = (k - 1) * h + (prev_dev - BAND) * h / (prev_dev - dev)
-        last_out = np.where(out, np.inf, np.where(exits, at, last_out))
-        prev_dev = dev
-        if every:
-            e = np.abs(y - fin)
-            top = np.maximum(top, yr)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                for j, level in enumerate((0.1, 0.9)):
-                    new = np.isnan(rise[j]) & (yr >= level)
-                    at = (k - 1) * h + (level - prev_y) * h / (yr - prev_y)
-                    rise[j] = np.where(new, at, rise[j])
-            if k:
-                iae += 0.5 * h * (e + prev_e)
-            prev_e, prev_y = e, yr
-            load_dev[k] = e[half:]
-        else:
-            peak = np.maximum(peak, np.abs(y[half:]))
+        visit(k, y)
         if k == n:
             break
         if k >= per_delay:
@@ -151,32 +104,98 @@ def numpy_rk4(plant, kp, ki, per_delay=16, every=True):
         l4 = r - c @ (x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         z = z + h / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
-    if not every:
-        return np.column_stack([last_out, peak])
-    # The load's recovery: its last exit from the band about its final value
-    # that follows its peak (inf if still out at the end).
-    load_peak = load_dev.max(axis=0)
-    lim = BAND * load_peak
-    out = load_dev > lim
-    last = n - np.argmax(out[::-1], axis=0)
-    last = np.where(out.any(axis=0), last, -1)
-    cols = np.arange(half)
-    k = np.clip(last, 0, n - 1)
-    a0, a1 = load_dev[k, cols], load_dev[k + 1, cols]
+    return h, n
+
+
+def last_exit(dev, lim, h):
+    """Per column of dev (samples down the rows): the last exit from
+    dev <= lim, linearly interpolated; inf if out at the end, 0 if never out."""
+    n = len(dev) - 1
+    out = dev > lim
+    last = np.where(out.any(axis=0), n - np.argmax(out[::-1], axis=0), -1)
+    k, cols = np.clip(last, 0, n - 1), np.arange(dev.shape[1])
+    a0, a1 = dev[k, cols], dev[k + 1, cols]
     with np.errstate(divide="ignore", invalid="ignore"):
-        recovery = np.where(last < 0, 0.0, k * h + (a0 - lim) * h / (a0 - a1))
-    recovery = np.where(last == n, np.inf, recovery)
+        t = np.where(last < 0, 0.0, k * h + (a0 - lim) * h / (a0 - a1))
+    return np.where(last == n, np.inf, t)
+
+
+def numpy_rk4(plant, kp, ki, per_delay=16):
+    """The seven measures of SEVEN from `rk4_run`, as a user would take them
+    with numpy: tracked as the run goes (crossings linearly interpolated,
+    trapezoidal IAE), but for the load's recovery, whose band follows its
+    peak: its deviations are kept and read at the end. (Keeping every sample
+    and measuring afterwards was slower: 3 500 controllers/s against 6 100.)"""
+    half = len(kp)
+    h = plant.delay / per_delay
+    # Final values: 1 for the reference; the load's is 0 with integral action.
+    g0 = plant.num[-1] / plant.den[-1]
+    fin = np.concatenate([np.ones(half), np.where(ki != 0, 0.0, g0 / (1.0 + kp * g0))])
+    s = {
+        "last": np.zeros(half),
+        "dev": np.zeros(half),
+        "top": np.full(half, -np.inf),
+        "rise": np.full((2, half), np.nan),
+        "iae": np.zeros(2 * half),
+        "e": np.abs(fin),
+        "y": np.zeros(half),
+        "rising": True,
+    }
+    load = []
+
+    def visit(k, y):
+        yr, e = y[:half], np.abs(y - fin)
+        dev, prev = e[:half], s["dev"]
+        out = dev > BAND
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at = (k - 1) * h + (prev - BAND) * h / (prev - dev)
+            s["last"] = np.where(out, np.inf, np.where(~out & (prev > BAND), at, s["last"]))
+            # (Until every response has risen: most of the run skips this.)
+            for j, level in enumerate((0.1, 0.9) if s["rising"] else ()):
+                new = np.isnan(s["rise"][j]) & (yr >= level)
+                at = (k - 1) * h + (level - s["y"]) * h / (yr - s["y"])
+                s["rise"][j] = np.where(new, at, s["rise"][j])
+            s["rising"] = bool(np.isnan(s["rise"][1]).any())
+        s["top"] = np.maximum(s["top"], yr)
+        if k:
+            s["iae"] += 0.5 * h * (e + s["e"])
+        s["dev"], s["e"], s["y"] = dev, e, yr
+        load.append(e[half:])
+
+    rk4_run(plant, kp, ki, per_delay, visit)
+    load_dev = np.array(load)
+    load_peak = load_dev.max(axis=0)
     return np.column_stack(
         [
-            last_out,
-            np.maximum(top - 1.0, 0.0) * 100.0,
-            rise[1] - rise[0],
-            iae[:half],
-            iae[half:],
+            s["last"],
+            np.maximum(s["top"] - 1.0, 0.0) * 100.0,
+            s["rise"][1] - s["rise"][0],
+            s["iae"][:half],
+            s["iae"][half:],
             load_peak,
-            recovery,
+            last_exit(load_dev, BAND * load_peak, h),
         ]
     )
+
+
+def numpy_rk4_online(plant, kp, ki, per_delay=16):
+    """Settling time and load peak only, tracked as `rk4_run` goes (no
+    samples kept, so a fine step fits in memory)."""
+    half = len(kp)
+    state = {"last": np.zeros(half), "prev": np.zeros(half), "peak": np.zeros(half)}
+    h = plant.delay / per_delay
+
+    def visit(k, y):
+        dev = np.abs(y[:half] - 1.0)
+        out, prev = dev > BAND, state["prev"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at = (k - 1) * h + (prev - BAND) * h / (prev - dev)
+        state["last"] = np.where(out, np.inf, np.where(~out & (prev > BAND), at, state["last"]))
+        state["prev"] = dev
+        state["peak"] = np.maximum(state["peak"], np.abs(y[half:]))
+
+    rk4_run(plant, kp, ki, per_delay, visit)
+    return np.column_stack([state["last"], state["peak"]])
 
 
 def big(n):
@@ -229,11 +248,11 @@ def main() -> None:
     numpy_rate = len(sp) / (time.perf_counter() - t)
 
     t = time.perf_counter()
-    rk_few = numpy_rk4(plant, sp, si, every=False)
+    rk_few = numpy_rk4_online(plant, sp, si)
     numpy_few_rate = len(sp) / (time.perf_counter() - t)
 
     t = time.perf_counter()
-    rk_fine = numpy_rk4(plant, sp, si, per_delay=16 * args.refine, every=False)
+    rk_fine = numpy_rk4_online(plant, sp, si, per_delay=16 * args.refine)
     numpy_fine_rate = len(sp) / (time.perf_counter() - t)
 
     # Accuracy against a fine solve on the controllers python-control ran.
