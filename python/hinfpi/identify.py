@@ -472,6 +472,12 @@ def identify(
         key=lambda res: res.cost,
     )
     x = offset + best.x * xs
+    jac = best.jac * (y_unit / xs)
+    if model == "sopdt" and x[2] > x[1]:
+        # The model is symmetric in its lags (and they share their bounds):
+        # the slower is T1 before the bounds are judged, whichever lag the
+        # solver moved, so a lag at a bound is named for what it means.
+        x[[1, 2]], jac[:, [1, 2]] = x[[2, 1]], jac[:, [2, 1]]
     y_model = predict(x)
     residual = y_fit - y_model
     rms = y_unit * float(np.sqrt(np.mean((residual / y_unit) ** 2)))
@@ -493,11 +499,7 @@ def identify(
             raise IdentificationError(_edge(model, name, upper, float(bound)))
 
     p = {name: float(v) for name, v in zip(names, x, strict=False)}
-    err = _standard_errors(model, p, best.jac * (y_unit / xs), 2.0 * best.cost * y_unit**2)
-    if model == "sopdt" and p["T2"] > p["T1"]:
-        # The model is symmetric in its lags; report the slower one first.
-        p["T1"], p["T2"] = p["T2"], p["T1"]
-        err["T1"], err["T2"] = err["T2"], err["T1"]
+    err = _standard_errors(model, p, jac, 2.0 * best.cost * y_unit**2)
     spread = float(np.linalg.norm((y_fit - np.mean(y_fit)) / y_unit))
     fit_percent = (
         100.0 * (1.0 - float(np.linalg.norm(residual / y_unit)) / spread) if spread else math.nan
