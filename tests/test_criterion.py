@@ -103,19 +103,42 @@ def test_huge_gains_peak_past_the_plants_scales(kp):
     assert j == pytest.approx(control.linfnorm(control.feedback(1, loop))[0], rel=1e-8)
 
 
-def test_sharp_peak_is_found():
+def _extended_peak(num, den, kp, ki, w0, width):
+    """sup |S(jw)| near w0, evaluated in numpy's extended precision (80-bit on
+    x86-64) on dense zooms: the reference where a loop sits so near its edge
+    that double precision, slycot's included, loses digits."""
+    num, den = (np.asarray(c, dtype=np.longdouble) for c in (num, den))
+    kp, ki = np.longdouble(kp), np.longdouble(ki)
+    lo, hi = np.longdouble(w0) * (1 - width), np.longdouble(w0) * (1 + width)
+    for _ in range(12):
+        w = np.linspace(lo, hi, 2001, dtype=np.longdouble)
+        s = 1j * w.astype(np.clongdouble)
+        d = np.polyval(den, s) * s
+        m = np.abs(d / (d + (kp * s + ki) * np.polyval(num, s)))
+        k = int(np.argmax(m))
+        lo, hi = w[max(k - 2, 0)], w[min(k + 2, len(w) - 1)]
+    return float(m[k])
+
+
+@pytest.mark.parametrize("offset", [3e-2, 1e-6])
+def test_sharp_peak_is_found(offset):
     # Almost unstable: the stability edge in ki found by bisection on numpy roots, then a
-    # controller just inside it has Ms in the hundreds and a very narrow peak.
+    # controller just inside it: Ms about 450 at 3e-2, 1.4e7 at 1e-6, with a peak about
+    # 1e-7 wide. So near the edge slycot's Hamiltonian test is off by 1e-8 (against 50-digit
+    # mpmath, 13596400.58170; ours 1.1e-9 off): it is checked to 1e-7 there, and the
+    # extended-precision evaluation to 1e-8.
     plant = hinfpi.Plant([1.0], np.poly([-1.0, -0.5, -2.0]))
     kp, lo, hi = 8.0, 0.5, 3.0
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if numpy_roots(plant, kp, mid).real.max() < 0 else (lo, mid)
-    ki = lo - 1e-3 * (hi - lo + 1e-3)
-    j, _ = hinfpi.sensitivity_peak(plant, kp, ki)
+    ki = lo - offset
+    j, w = hinfpi.sensitivity_peak(plant, kp, ki)
     ref, _ = _slycot_ms(plant, kp, ki)
     assert ref > 100
-    assert j == pytest.approx(ref, rel=1e-8)
+    assert j == pytest.approx(ref, rel=1e-8 if ref < 1e4 else 1e-7)
+    extended = _extended_peak(plant.num, plant.den, kp, ki, float(w), 1e-3)
+    assert j == pytest.approx(extended, rel=1e-8)
 
 
 def _dense(plant, kp, ki, lo, hi, n=400_000):
