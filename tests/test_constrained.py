@@ -10,6 +10,8 @@ from test_timesweep import last_exit, rk4_delay
 import hinfpi
 from hinfpi.errors import SpecificationError
 
+from conftest import dense_j
+
 CSTR = hinfpi.examples.cstr()
 
 
@@ -153,3 +155,46 @@ def test_the_catalogues_own_simulation_of_opt_meets_the_spec(plant, ts):
     assert opt.meets_settling_time is True and opt.reference.settling_time <= ts
     fine = hinfpi.step_response(plant, opt.kp, opt.ki, np.linspace(0, 3 * ts, 30001))
     assert fine.settling_time <= ts
+
+
+RESONANT = hinfpi.Plant([1.0], [1.0, 0.1, 1.0], 0.2)
+
+
+def test_a_sliver_between_the_coarse_points_is_found():
+    # A lightly damped plant: at Ts = 60 the feasible set is two slivers
+    # thinner than the coarse grid's cells, and the coarse grid saw only
+    # the worse (J 12.1, hostile finding). A feasible controller found by a
+    # 300 x 300 map, checked here by RK4 and dense |S|, bounds the answer.
+    opt = hinfpi.optimize(RESONANT, settling_time=60.0)
+    t, yr, _ = rk4_delay(RESONANT, opt.kp, opt.ki, 120.0, per_delay=20)
+    assert last_exit(t, yr, 1.0, 0.02) <= 60.0 * (1 + 2e-4)
+    kp, ki = -0.730894, 0.0235656
+    t, yr, _ = rk4_delay(RESONANT, kp, ki, 120.0, per_delay=20)
+    assert last_exit(t, yr, 1.0, 0.02) < 60.0
+    known = dense_j(RESONANT, kp, ki, 1e-3, 1e2)
+    assert known < 9.82
+    assert opt.J <= known
+    assert opt.J == pytest.approx(dense_j(RESONANT, opt.kp, opt.ki, 1e-3, 1e2), rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("plant", "asked", "per_delay"),
+    [(CSTR, (5.875, 14.7), 200), (RESONANT, (0.6, 20.0), 20)],
+    ids=["cstr", "resonant"],
+)
+def test_the_fastest_reported_is_its_controllers_whatever_is_asked(plant, asked, per_delay):
+    # The maps were cut at 10 Ts: for a small Ts the fastest came out where
+    # a loop leaves the band after the cut (40.2 s for a controller settling
+    # at 76.5 s on the CSTR), or not at all (hostile findings). The CSTR's
+    # fastest is a knife edge (a later peak 3e-5 inside the band): the RK4
+    # needs a fine step to see it.
+    errs = []
+    for ts in asked:
+        with pytest.raises(SpecificationError) as e:
+            hinfpi.optimize(plant, settling_time=ts)
+        errs.append(e.value)
+    assert errs[0].fastest == pytest.approx(errs[1].fastest, rel=1e-6)
+    for err in errs:
+        assert math.isfinite(err.fastest)
+        t, yr, _ = rk4_delay(plant, err.kp, err.ki, 4 * err.fastest, per_delay=per_delay)
+        assert last_exit(t, yr, 1.0, 0.02) == pytest.approx(err.fastest, rel=1e-3)

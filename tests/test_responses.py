@@ -1,10 +1,12 @@
 import control
 import numpy as np
 import pytest
+from test_timesweep import last_exit, rk4_delay
 
 import hinfpi
 from hinfpi import _native
 from hinfpi.errors import ArgumentError
+from hinfpi.responses import default_horizon
 from hinfpi.timesweep import measure_pairs
 
 from conftest import DELAYED, RATIONAL
@@ -242,3 +244,19 @@ def test_p_controller_with_delay_settles_to_its_offset():
     y = control.step_response(loop, t).outputs
     assert r.settling_time == pytest.approx(_measure_settling(t, y, final=final), abs=0.02)
     assert r.overshoot == pytest.approx((y.max() / final - 1) * 100, abs=1e-3)
+
+
+def test_the_default_horizon_stretches_until_the_loop_settles():
+    # The rule reads the slowest mode's decay, not its residue: with a
+    # 4012 % overshoot this loop is still out of the band at the end of its
+    # first horizon (125.8 s) and settles at 129.0 s (hostile finding:
+    # step_response said inf where time_sweep, which stretches, did not).
+    plant = hinfpi.Plant([1.0], [1.0, -1.0], 0.9)
+    kp, ki = 1.0291273220649162, 0.0015554630859580913
+    r = hinfpi.step_response(plant, kp, ki)
+    assert r.t[-1] > 2 * default_horizon(plant, kp, ki)
+    t, yr, _ = rk4_delay(plant, kp, ki, 600.0, per_delay=40)
+    assert r.settling_time == pytest.approx(last_exit(t, yr, 1.0, 0.02), rel=2e-4)
+    assert r.settling_time == pytest.approx(
+        hinfpi.time_sweep(plant, [kp], [ki]).settling_time[0, 0], rel=1e-8
+    )

@@ -4,7 +4,8 @@ the simulated reference step (exact delay), not the decay rule.
 The feasible set is ragged: the settling time jumps where an oscillation
 peak crosses the band, so a local search from one point is not trusted. The
 search is a coarse grid of the region, then nested grids around the best
-feasible points, and the answer is checked by its own simulation.
+feasible points and the near misses (a sliver of the feasible set may pass
+between the coarse points), and the answer is checked by its own simulation.
 """
 
 from __future__ import annotations
@@ -18,11 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .criterion import sensitivity_peak
-from .errors import SpecificationError
+from .errors import ArgumentError, SpecificationError
 from .family import Family, members
 from .plant import Plant
 from .region import contains
-from .responses import StepResponse, default_horizon, simulated
+from .responses import ENGINE_STEPS, StepResponse, default_horizon, simulated
 from .sweep import grid_j, local_minima
 from .timesweep import measure_pairs
 
@@ -40,6 +41,14 @@ HORIZON_FACTOR = 10.0
 MARGIN = 1e-6
 #: Grid points, least J first, whose own simulation is tried in turn.
 VERIFY_TRIES = 25
+#: Starts of the search for the fastest settling time, and how often its
+#: horizon may grow, tenfold at most each time (see _fastest).
+FASTEST_STARTS = 3
+FASTEST_ROUNDS = 6
+#: Seeds that do not meet the specification yet start nested grids too, if
+#: they miss it by at most this factor (see _violation): a feasible set
+#: thinner than a cell shows on the coarse grid as near misses.
+SLACK = 1.5
 
 
 @dataclass(frozen=True)
@@ -87,9 +96,12 @@ class _Grid:
     feasible: NDArray[np.bool_]
 
 
-def _evaluate(plant: Plant | Family, spec: Spec, kp: NDArray, ki: NDArray) -> _Grid:
-    """The grid's J, mask and measures; for a family the worst member's J,
-    the joint mask, the slowest settling time and the largest overshoot."""
+def _evaluate(
+    plant: Plant | Family, spec: Spec, kp: NDArray, ki: NDArray, horizon: float | None
+) -> _Grid:
+    """The grid's J, mask and measures over `horizon` at most (None: each
+    loop's own); for a family the worst member's J, the joint mask, the
+    slowest settling time and the largest overshoot."""
     j, admissible, _ = grid_j(plant, kp, ki, spec.sigma, spec.zeta, spec.w1)
     settling = np.full(j.shape, np.inf)
     overshoot = np.full(j.shape, np.inf)
@@ -97,9 +109,7 @@ def _evaluate(plant: Plant | Family, spec: Spec, kp: NDArray, ki: NDArray) -> _G
     if admissible.any():
         # Only loops of the (joint) region are simulated.
         m = [
-            measure_pairs(
-                p, gp[admissible], gi[admissible], band=spec.band, max_horizon=spec.horizon
-            )
+            measure_pairs(p, gp[admissible], gi[admissible], band=spec.band, max_horizon=horizon)
             for p in members(plant)
         ]
         settling[admissible] = np.maximum.reduce([x["settling_time"] for x in m])
@@ -130,6 +140,7 @@ def _zoom(
     start: tuple[float, float],
     cell: tuple[float, float],
     objective: Callable[[_Grid], tuple[NDArray, NDArray]],
+    horizon: float | None,
 ) -> tuple[tuple[float, float, float], _Grid]:
     """Nested grids around `start`, each centred on the best point so far
     under `objective` (values and the mask where they count). A best point
@@ -139,7 +150,7 @@ def _zoom(
     best = (start[0], start[1], math.inf)
     levels = moves = 0
     while levels < ZOOM_LEVELS:
-        g = _evaluate(plant, spec, *_axes(best[:2], cell))
+        g = _evaluate(plant, spec, *_axes(best[:2], cell), horizon)
         found = _pick(g, *objective(g))
         if found is not None and found[2] < best[2]:
             on_edge = found[0] in (g.kp[0], g.kp[-1]) or found[1] in (g.ki[0], g.ki[-1])
@@ -188,10 +199,18 @@ def _verified(plant: Plant | Family, spec: Spec, kp: float, ki: float) -> dict[s
 
 
 def _fastest(plant: Plant | Family, spec: Spec, coarse: _Grid) -> tuple[float, float, float]:
-    """The least measured settling time over the region (nested grids), of
-    controllers within the overshoot bound if one is given (else of all),
-    that the controller's own simulation confirms (the infimum sits where a
-    peak grazes the band, a knife edge): (settling time, kp, ki)."""
+    """The least measured settling time over the region (nested grids from
+    the coarse grid's FASTEST_STARTS fastest local minima), of controllers
+    within the overshoot bound if one is given (else of all): (settling
+    time, kp, ki). Each candidate is measured again by its own run
+    (:func:`hinfpi.step_response`'s engine, ENGINE_STEPS steps), and the
+    least of those is the answer: the infimum sits where a peak grazes the
+    band, a knife edge, and what is reported holds for its controller.
+
+    The maps' horizon is at least HORIZON_FACTOR times the fastest time
+    found, whatever Ts was asked for: cut at 10 Ts for a small Ts, a loop
+    may leave the band after the end, and the cut map had the CSTR's
+    fastest at 40.2 s for a controller settling at 76.5 s (hostile finding)."""
 
     def mask(g: _Grid) -> NDArray[np.bool_]:
         ok = np.isfinite(g.settling)
@@ -199,26 +218,44 @@ def _fastest(plant: Plant | Family, spec: Spec, coarse: _Grid) -> tuple[float, f
             ok &= g.overshoot <= spec.overshoot
         return ok
 
-    start = _pick(coarse, coarse.settling, mask(coarse))
-    if start is None:
-        return math.inf, math.nan, math.nan
-    cell = _cell(coarse, start[:2])
-    _, last = _zoom(plant, spec, start[:2], cell, lambda g: (g.settling, mask(g)))
-    ok = mask(last)
-    order = np.argsort(np.where(ok, last.settling, np.inf), axis=None)[:VERIFY_TRIES]
-    for flat in order:
-        r, c = np.unravel_index(flat, last.settling.shape)
-        if not ok[r, c]:
+    horizon, g = spec.horizon, coarse
+    for _ in range(FASTEST_ROUNDS):
+        found = _pick(g, g.settling, mask(g))
+        if horizon is None or (
+            found is not None and HORIZON_FACTOR * found[2] <= horizon * (1.0 + 1e-9)
+        ):
             break
-        kp, ki = float(last.kp[c]), float(last.ki[r])
-        # The full own horizon: the map's may be cut at 10 Ts.
-        own = max(
-            simulated(p, kp, ki, None, "reference", spec.band, engine=False).settling_time
-            for p in members(plant)
+        # Nothing settles within the horizon: ten times as long.
+        horizon = HORIZON_FACTOR * (horizon if found is None else found[2])
+        g = _evaluate(plant, spec, g.kp, g.ki, horizon)
+    if _pick(g, g.settling, mask(g)) is None:
+        return math.inf, math.nan, math.nan
+    best = (math.inf, math.nan, math.nan)
+    for start in _starts(g, g.settling, mask(g), FASTEST_STARTS):
+        _, last = _zoom(
+            plant, spec, start, _cell(g, start), lambda x: (x.settling, mask(x)), horizon
         )
-        if abs(own - last.settling[r, c]) <= 1e-3 * own:
-            return own, kp, ki
-    return start[2], start[0], start[1]
+        ok = mask(last)
+        order = np.argsort(np.where(ok, last.settling, np.inf), axis=None)[:VERIFY_TRIES]
+        for flat in order:
+            r, c = np.unravel_index(flat, last.settling.shape)
+            if not ok[r, c]:
+                break
+            kp, ki = float(last.kp[c]), float(last.ki[r])
+            own = max(_own_settling(p, spec.band, kp, ki, horizon) for p in members(plant))
+            if own < best[0]:
+                best = (own, kp, ki)
+    return best
+
+
+def _own_settling(plant: Plant, band: float, kp: float, ki: float, horizon: float | None) -> float:
+    """The settling time by :func:`hinfpi.step_response`'s engine over the
+    loop's own horizon, at most `horizon`; inf where it cannot be measured."""
+    try:
+        m = measure_pairs(plant, [kp], [ki], band=band, steps=ENGINE_STEPS, max_horizon=horizon)
+    except ArgumentError:
+        return math.inf
+    return float(m["settling_time"][0])
 
 
 def _ki_axis(y0: float, y1: float, n: int) -> NDArray[np.float64]:
@@ -241,6 +278,43 @@ def _cell(g: _Grid, at: tuple[float, float]) -> tuple[float, float]:
     return gap(g.kp, at[0]), gap(g.ki, at[1])
 
 
+def _objective(spec: Spec, g: _Grid) -> tuple[NDArray, NDArray[np.bool_]]:
+    """One value to minimise over a grid, and where it is defined: -1/J
+    where the specification is met (J >= 1: in [-1, 0), least for the least
+    J), else by how much it is missed, the larger of settling/Ts and
+    (overshoot + 1)/(bound + 1) in %, at least about 1. Nested grids from a
+    near miss so close in on the feasible set, then on its least J."""
+    miss = np.zeros(g.J.shape)
+    if spec.settling_time is not None:
+        miss = np.maximum(miss, g.settling / spec.settling_time)
+    if spec.overshoot is not None:
+        miss = np.maximum(miss, (g.overshoot + 1.0) / (spec.overshoot + 1.0))
+    with np.errstate(divide="ignore"):
+        value = np.where(g.feasible, -1.0 / g.J, miss)
+    return value, np.isfinite(value)
+
+
+def _seeds(spec: Spec, g: _Grid, k: int) -> tuple[list[tuple[int, int]], list[tuple[int, int]]]:
+    """Grid indices (row, column) of up to k feasible local minima of J (as
+    `_objective` orders them), and of up to k near misses, local minima of
+    the miss within SLACK: each lies apart from the feasible points (a
+    feasible neighbour would be lower), so it may hide a sliver of the
+    feasible set the grid passes between (two slivers of
+    1/(s²+0.1s+1) e^{-0.2s} at Ts = 60, J 12.1 and 9.8: the coarse grid saw
+    only the worse, hostile finding)."""
+    value, ok = _objective(spec, g)
+    minima = local_minima(np.where(ok, value, np.inf), value.size)
+    met = [(r, c) for r, c in minima if value[r, c] < 0][:k]
+    near = [(r, c) for r, c in minima if 0 <= value[r, c] <= SLACK][:k]
+    return met, near
+
+
+def _around(g: _Grid, r: int, c: int) -> float:
+    """The least J of a grid point and its 8 neighbours: J is smooth, so a
+    sliver of the feasible set between them has no less, about."""
+    return float(np.min(g.J[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2]))
+
+
 def measured_optimum(
     plant: Plant | Family,
     spec: Spec,
@@ -260,22 +334,32 @@ def measured_optimum(
         fastest settling time found and its controller.
     """
     x0, x1, y0, y1 = bounds
-    coarse = _evaluate(plant, spec, np.linspace(x0, x1, grid), _ki_axis(y0, y1, grid))
+    coarse = _evaluate(plant, spec, np.linspace(x0, x1, grid), _ki_axis(y0, y1, grid), spec.horizon)
     feasible = coarse.feasible
-    seeds = _starts(coarse, coarse.J, feasible, starts)
-    if not seeds:
+    met, near = _seeds(spec, coarse, starts)
+    runs: list[dict[str, Any]] = []
+
+    def run(start: tuple[float, float]) -> None:
+        cell = _cell(coarse, start)
+        best, last = _zoom(plant, spec, start, cell, lambda g: _objective(spec, g), spec.horizon)
+        # A near miss whose nested grids found nothing feasible is no run.
+        if best[2] < 0:
+            runs.append({"start": start, "end": best[:2], "grid_J": -1.0 / best[2], "last": last})
+
+    for r, c in met:
+        run((float(coarse.kp[c]), float(coarse.ki[r])))
+    for r, c in near:
+        # Only where a sliver could beat the best so far.
+        if not runs or _around(coarse, r, c) < min(x["grid_J"] for x in runs):
+            run((float(coarse.kp[c]), float(coarse.ki[r])))
+    if not runs:
         # The feasible set may be thinner than a cell: close in on the
         # fastest controller, and start there if it meets the specification.
         ts, kp, ki = _fastest(plant, spec, coarse)
         if math.isfinite(ts) and _verified(plant, spec, kp, ki) is not None:
-            seeds = [(kp, ki)]
-        else:
+            run((kp, ki))
+        if not runs:
             raise _infeasible(spec, ts, kp, ki)
-    runs = []
-    for start in seeds:
-        cell = _cell(coarse, start)
-        best, last = _zoom(plant, spec, start, cell, lambda g: (g.J, g.feasible))
-        runs.append({"start": start, "end": best[:2], "grid_J": best[2], "last": last})
     runs.sort(key=lambda r: r["grid_J"])
     # The nested grids' best points, then the coarse grid's: a point whose
     # own simulation misses (a late bump, a grazing peak) passes the turn.
@@ -295,7 +379,7 @@ def measured_optimum(
             certificate = {
                 "active": _active(spec, last, r, c),
                 "method": "coarse grid of the region, nested grids around the best feasible "
-                "points, verified by the answer's own simulation",
+                "points and the near misses, verified by the answer's own simulation",
                 "grid": grid,
                 "grid_feasible": int(feasible.sum()),
                 "zoom_levels": ZOOM_LEVELS,

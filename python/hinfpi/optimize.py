@@ -103,11 +103,13 @@ def optimize(
     settles within ``settling_time`` (2 % band) and overshoots by at most
     ``overshoot`` %. The feasible set is ragged (the settling time jumps where
     an oscillation peak crosses the band), so the search is a coarse grid of
-    the region then nested grids around its best feasible points
-    (:mod:`hinfpi.constrained`), and the answer is checked by its own
-    simulation. When no controller meets the specification a
+    the region then nested grids around its best feasible points and around
+    its near misses (a sliver of the feasible set can pass between the
+    coarse points; :mod:`hinfpi.constrained`), and the answer is checked by
+    its own simulation. When no controller meets the specification a
     :class:`hinfpi.errors.SpecificationError` says so, with the fastest
-    settling time found and its controller.
+    settling time found (over horizons of at least ten times itself,
+    whatever was asked) and its controller, as its own run measures it.
 
     With sigma alone, the seed's D-region: every root left of ``-sigma``.
     J is a supremum over ω (not smooth where two peaks tie) and the region

@@ -171,6 +171,8 @@ def default_horizon(plant: Plant, kp: float, ki: float, band: float = 0.02) -> f
 
 # The core's limit on simulation steps.
 MAX_STEPS = 50_000_000
+#: Most times a default horizon is stretched fourfold (as time_sweep's).
+EXTENSIONS = 3
 
 
 def _grid(plant: Plant, horizon: float) -> tuple[float, int]:
@@ -254,7 +256,8 @@ def step_response(
     t : array_like, optional
         Increasing times from 0 at which to return y and u. Default: the
         internal grid over a horizon from the loop's dynamics
-        (:func:`default_horizon`).
+        (:func:`default_horizon`), stretched fourfold, up to three times,
+        while a stable loop has not settled (as :func:`~hinfpi.time_sweep`'s).
     input : {"reference", "load"}
         Step of the reference, or of a load at the plant input (``y/d = G S``).
     band : float
@@ -300,14 +303,32 @@ def simulated(
         raise ArgumentError(f"band: must lie in (0, 1), got {band}")
     if input not in ("reference", "load"):
         raise ArgumentError(f"input: must be 'reference' or 'load', got {input!r}")
+    measured = None
     if t is None:
         times = np.empty(0)
         horizon = default_horizon(plant, kp, ki, band)
+        if engine:
+            measured = _measured(plant, kp, ki, horizon, band)
+            # As time_sweep does: the rule reads the slowest mode's decay, not
+            # its residue, so a stable loop still out of the band at the end
+            # runs again, four times as long (a 4012 % overshoot of
+            # 1/(s - 1) e^{-0.9 s} settling at 129.0 s after a horizon of
+            # 125.8 s, hostile finding), while the steps allow.
+            for _ in range(EXTENSIONS):
+                late = measured is not None and any(
+                    math.isinf(measured[k]) for k in ("settling_time", "load_recovery_time")
+                )
+                if not late or _grid(plant, 4.0 * horizon)[1] > MAX_STEPS:
+                    break
+                horizon *= 4.0
+                measured = _measured(plant, kp, ki, horizon, band)
     else:
         times = finite_array(t, "t")
         if times.ndim != 1 or len(times) < 2 or times[0] < 0 or np.any(np.diff(times) <= 0):
             raise ArgumentError("t: must be a 1-D increasing grid of times >= 0")
         horizon = float(times[-1])
+        if engine:
+            measured = _measured(plant, kp, ki, horizon, band)
     h, steps = _grid(plant, horizon)
     if steps > MAX_STEPS:
         # Explicit RK4 must resolve the fastest pole over the whole horizon.
@@ -320,7 +341,6 @@ def simulated(
     tt, y, u, y_at, u_at = plant._core.step_response(
         (kp, ki), input == "load", h, steps, np.ascontiguousarray(times)
     )
-    measured = _measured(plant, kp, ki, horizon, band) if engine else None
     if measured is None:
         ref, load = _sampled(plant, kp, ki, input, band, tt, y)
     elif input == "reference":
