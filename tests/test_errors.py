@@ -206,3 +206,12 @@ def test_absurd_band_is_refused_and_a_tiny_one_is_right():
 def test_explorer_refuses_a_plant_no_pi_stabilises():
     with pytest.raises(ArgumentError, match="^plant: "):
         hinfpi.explore(hinfpi.Plant([1.0], [1.0, -1.0], 3.0), show=False)
+
+
+@pytest.mark.parametrize("run", [hinfpi.sweep, hinfpi.time_sweep], ids=["sweep", "time_sweep"])
+def test_a_grid_beyond_the_machines_memory_is_refused(run):
+    # 100 000 x 100 000: the core's allocation of 80 GB failed and aborted
+    # the interpreter (hostile finding); refused before anything is made.
+    axis = np.linspace(0.01, 1.0, 100_000)
+    with pytest.raises(ArgumentError, match=r"^kp, ki: a 100000 x 100000 grid needs about .* GB"):
+        run(P, axis, 0.1 * axis)

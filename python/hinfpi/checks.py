@@ -4,16 +4,25 @@ D-region (sigma, zeta) and the band of J, each error naming its argument."""
 from __future__ import annotations
 
 import math
+import os
 from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import real_number
+from ._arrays import finite_array, real_number
 from .errors import ArgumentError, ArgumentTypeError
 from .plant import Plant, plant_frequencies
 
-__all__ = ["check_plant", "check_spec", "check_w1", "check_executor", "MIN_W1"]
+__all__ = [
+    "check_plant",
+    "check_spec",
+    "check_w1",
+    "check_executor",
+    "check_grid",
+    "MIN_W1",
+]
 
 #: Lowest band edge accepted, as a fraction of the plant's slowest frequency
 #: scale (its smallest pole or zero modulus, or 1/delay): a band that far
@@ -26,6 +35,45 @@ def check_plant(plant: Any) -> Plant:
     if not isinstance(plant, Plant):
         raise ArgumentTypeError(f"plant: must be a hinfpi.Plant, got {type(plant).__name__}")
     return plant
+
+
+def _axis(values: ArrayLike, name: str, minimum: int) -> NDArray[np.float64]:
+    a = np.ascontiguousarray(finite_array(values, name))
+    if a.ndim != 1 or len(a) < minimum:
+        plural = "s" if minimum > 1 else ""
+        raise ArgumentError(
+            f"{name}: must be a 1-D grid of at least {minimum} value{plural}, got shape {a.shape}"
+        )
+    if not np.all(np.diff(a) > 0):
+        raise ArgumentError(f"{name}: grid values must be strictly increasing")
+    return a
+
+
+def _memory() -> float:
+    """The machine's physical memory in bytes (8 GiB where it cannot be read)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return 8.0 * 2**30
+
+
+def check_grid(
+    kp: ArrayLike, ki: ArrayLike, *, minimum: int, bytes_per_pair: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The grid's axes (1-D, strictly increasing, at least `minimum` values
+    each), refused when its maps would take more than half the machine's
+    memory: past that the core's allocation fails, and a failed allocation
+    aborts the interpreter (a 100 000 x 100 000 sweep asked for 80 GB,
+    hostile finding)."""
+    kp, ki = _axis(kp, "kp", minimum), _axis(ki, "ki", minimum)
+    need, have = float(len(kp)) * len(ki) * bytes_per_pair, _memory()
+    if need > have / 2:
+        raise ArgumentError(
+            f"kp, ki: a {len(kp)} x {len(ki)} grid needs about {need / 1e9:.3g} GB for its "
+            f"maps, more than half this machine's memory ({have / 1e9:.3g} GB); "
+            "sweep it in tiles"
+        )
+    return kp, ki
 
 
 def check_executor(executor: Any) -> Executor | None:

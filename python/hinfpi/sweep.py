@@ -11,13 +11,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import finite_array
 from ._json import dumps, jsonable
-from .checks import check_plant, check_spec, check_w1
+from .checks import check_grid, check_plant, check_spec, check_w1
 from .criterion import frequency_grid, given_grid, member_grids, sensitivity_peak
-from .errors import ArgumentError
 from .family import Family, members
 from .plant import Plant
+
+#: Bytes a controller of a sweep takes at its peak (maps, masks, the core's
+#: scratch; 37 measured 2000 x 2000 on the CSTR), for the size check.
+SWEEP_BYTES = 64
 
 __all__ = ["Sweep", "FamilySweep", "SweepBest", "sweep"]
 
@@ -130,15 +132,6 @@ class FamilySweep(Sweep):
 
     def to_dict(self) -> dict[str, Any]:
         return {**super().to_dict(), "member": self.member.tolist()}
-
-
-def _axis(values: ArrayLike, name: str) -> NDArray[np.float64]:
-    a = np.ascontiguousarray(finite_array(values, name))
-    if a.ndim != 1 or len(a) < 2:
-        raise ArgumentError(f"{name}: must be a 1-D grid of at least 2 values, got shape {a.shape}")
-    if not np.all(np.diff(a) > 0):
-        raise ArgumentError(f"{name}: grid values must be strictly increasing")
-    return a
 
 
 def _refine_best(
@@ -277,7 +270,7 @@ def sweep(
     sigma, zeta = check_spec(sigma, zeta)
     for p in plants:
         w1 = check_w1(w1, p)
-    kp, ki = _axis(kp, "kp"), _axis(ki, "ki")
+    kp, ki = check_grid(kp, ki, minimum=2, bytes_per_pair=SWEEP_BYTES)
     j, wp, ok, member, w = grid_maps(plant, kp, ki, sigma, zeta, w1, w)
     shape = j.shape
 

@@ -11,11 +11,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import finite_array, integer, real_number
 from ._json import dumps, jsonable
-from .checks import check_plant
+from .checks import check_grid, check_plant
 from .errors import ArgumentError
 from .plant import Plant
 
 __all__ = ["TimeSweep", "time_sweep", "MEASURES"]
+
+#: Bytes a controller of a time sweep takes at its peak (the maps, the
+#: pairs, the core's results; 291 measured 1000 x 1000 on the CSTR), for the
+#: size check.
+TIME_SWEEP_BYTES = 320
 
 #: The maps a time sweep holds, in the core's order.
 MEASURES = (
@@ -123,15 +128,6 @@ class TimeSweep:
 
     def to_json(self) -> str:
         return dumps(self.to_dict())
-
-
-def _axis(values: ArrayLike, name: str) -> NDArray[np.float64]:
-    a = np.ascontiguousarray(finite_array(values, name))
-    if a.ndim != 1 or len(a) < 1:
-        raise ArgumentError(f"{name}: must be a 1-D grid of at least 1 value, got shape {a.shape}")
-    if not np.all(np.diff(a) > 0):
-        raise ArgumentError(f"{name}: grid values must be strictly increasing")
-    return a
 
 
 def _horizon(value: Any, name: str) -> float | None:
@@ -246,7 +242,7 @@ def time_sweep(
     the delay on grid points). Without one each loop is discretised exactly. Unstable loops
     (certified count) are not simulated.
     """
-    kp_axis, ki_axis = _axis(kp, "kp"), _axis(ki, "ki")
+    kp_axis, ki_axis = check_grid(kp, ki, minimum=1, bytes_per_pair=TIME_SWEEP_BYTES)
     gp, gi = np.meshgrid(kp_axis, ki_axis)
     out = measure_pairs(plant, gp, gi, t=t, band=band, steps=steps, max_horizon=max_horizon)
     shape = gi.shape
