@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import hinfpi  # noqa: E402
-from hinfpi.errors import ArgumentError, ArgumentTypeError  # noqa: E402
+from hinfpi.errors import ArgumentError, ArgumentTypeError, SpecificationError  # noqa: E402
 
 from conftest import delta, delta_scale  # noqa: E402
 
@@ -125,7 +125,8 @@ def test_exports(cstr_catalogue):
     [
         ({"settling_time": 90, "sigma": 0.1}, ArgumentError, "settling_time"),
         ({"settling_time": -1}, ArgumentError, "settling_time"),
-        ({"settling_time": 8.0}, ArgumentError, "sigma"),
+        # Past the sigma rule and past what any PI settles in, as measured.
+        ({"settling_time": 8.0}, SpecificationError, "^settling_time: no PI settles within 8 "),
         ({"settling_time": 1.0}, ArgumentError, "exceed the delay"),
         ({"placement": "middle"}, ArgumentError, "placement"),
         ({"placement": [(1.0,)]}, ArgumentTypeError, "placement"),

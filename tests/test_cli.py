@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from test_timesweep import last_exit, rk4_delay
 
 import hinfpi
 from hinfpi.cli import main
@@ -118,7 +119,7 @@ def test_report_is_self_contained(report):
         (["design", "--example", "cstr", "--delay-model", "bessel:3"], "--delay-model"),
         (["design", "--example", "cstr", "--delay-model", "pade:0"], "order"),
         (["design", "--example", "cstr", "--n", "0"], "--n"),
-        (["design", "--example", "cstr", "--settling-time", "8"], "sigma"),
+        (["design", "--example", "cstr", "--settling-time", "8"], "no PI settles within 8"),
         (["design", "--example", "cstr", "--settling-time", "1"], "exceed the delay"),
         (["design", "--example", "cstr", "--placement", "middle"], "--placement"),
     ],
@@ -276,10 +277,13 @@ def test_region_of_an_integrator_says_the_decay_is_unbounded(capsys):
     best = hinfpi.max_decay(hinfpi.Plant([1.0], [1.0, 0.0]))
     assert not best.attained
     assert "unbounded in the searched window" in out and f"{best.sigma:.6g}" in out
-    assert "settling time >=" not in out
-    # A plant whose fastest decay is attained still gets its bound.
+    assert "envelope rule" not in out
+    # A plant whose fastest decay is attained gets the envelope rule's time,
+    # not as a bound: measured settling times can be shorter.
     assert main(["region", "--example", "cstr"]) == 0
-    assert "settling time >=" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "envelope rule's settling time ln(50)/sigma* = 57.59" in out
+    assert "settling time >=" not in out
 
 
 def test_design_with_an_overshoot_bound_and_the_pareto_placement(tmp_path, capsys):
@@ -426,3 +430,23 @@ def test_design_draws_in_forked_workers_and_never_imports_matplotlib_here(tmp_pa
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert r.stdout.split()[-2:] == ["0", "False"]
     assert (tmp_path / "bode.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_settling_time_past_the_sigma_rule_is_still_designed(tmp_path, capsys):
+    # Ts = 45 on the CSTR: the rule's sigma (0.0869) is past what any PI
+    # reaches (0.0679), yet PIs settle in 45 s as measured; the design was
+    # refused (hostile finding). The candidates lie on the measured front,
+    # and the terminal says why. Each meets 45 s by an independent RK4.
+    assert (
+        main(["design", "--example", "cstr", "--settling-time", "45", "--out", str(tmp_path)]) == 0
+    )
+    out = capsys.readouterr().out
+    assert "note    No PI puts every root left of -0.08693" in out
+    data = json.loads((tmp_path / "catalogue.json").read_text())
+    assert data["placement"] == "pareto" and data["placement_note"]
+    cstr = hinfpi.examples.cstr()
+    assert data["optimum"] == "opt"
+    for c in data["candidates"]:
+        assert c["meets_settling_time"]
+        t, yr, _ = rk4_delay(cstr, c["kp"], c["ki"], 120.0, per_delay=200)
+        assert last_exit(t, yr, 1.0, 0.02) <= 45.0 * (1 + 2e-4)

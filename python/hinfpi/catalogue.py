@@ -278,6 +278,18 @@ class Catalogue:
             parts.append(f"overshoots by at most {self.overshoot:.4g} %")
         return " and ".join(parts)
 
+    def placement_note(self) -> str:
+        """Why the candidates are not the seed's, when its sigma region is
+        empty (empty otherwise)."""
+        if not self.region.empty:
+            return ""
+        return (
+            f"No PI puts every root left of -{self.sigma:.4g} (the rule's sigma is past "
+            "what any PI reaches), so the seed's candidates on the sigma boundary cannot "
+            "be placed; they lie on the measured trade-off front instead, among the "
+            f"controllers whose simulated reference step {self.spec_words()}."
+        )
+
     @property
     def best_meets(self) -> bool:
         """Whether :attr:`best` meets the specification as measured."""
@@ -308,6 +320,7 @@ class Catalogue:
             "meeting": [c.name for c in self.meeting],
             "optimum": None if self.optimum is None else self.optimum.name,
             "optimum_note": self.optimum_note,
+            "placement_note": self.placement_note(),
             "tradeoff": None if self.tradeoff is None else self.tradeoff.to_dict(),
             "candidates": self.to_records(time_unit),
         }
@@ -487,6 +500,10 @@ def catalogue(
         not decay, and the least J would be the zero controller). The seed's
         C1…Cn lie in that sigma region; "meets Ts" is always measured on
         the simulated response, and "opt" is the least J that meets it so.
+        When the rule's sigma is past what any PI reaches, yet a settling
+        time was asked for, the candidates lie on the measured trade-off
+        front instead (``placement`` becomes ``"pareto"``, and
+        :meth:`Catalogue.placement_note` says why).
     overshoot : float, optional
         A bound on the measured overshoot of the reference step, in %.
     zeta : float, optional
@@ -544,15 +561,26 @@ def catalogue(
         w1 = check_w1(w1, p)
     reg = region(plant, sig, zeta=zeta)
     kind = placement if isinstance(placement, str) else "explicit"
-    if kind != "explicit" and reg.empty:
-        raise ArgumentError(
-            f"sigma: no PI reaches sigma = {sig:.4g} for this plant (see hinfpi.max_decay)"
-        )
     measured = target is not None or overshoot is not None
+    if kind != "explicit" and reg.empty:
+        if target is None or fam is not None:
+            raise ArgumentError(
+                f"sigma: no PI reaches sigma = {sig:.4g} for this plant (see hinfpi.max_decay)"
+            )
+        # The seed's candidates need the sigma region, the measured settling
+        # time does not (Ts = 45 on the CSTR: the rule's sigma is past what
+        # any PI reaches, yet PIs settle in 45 s; hostile finding): they are
+        # placed on the measured trade-off front.
+        kind = "pareto"
     note, opt = "", None
-    if optimum and not reg.empty:
+    if optimum and (target is not None or not reg.empty):
         # An overshoot bound alone keeps the sigma region (see optimize).
-        opt, note = _optimum(plant, target, overshoot, None if target else sig, zeta, w1)
+        opt, missed = _optimum(plant, target, overshoot, None if target else sig, zeta, w1)
+        if missed is not None:
+            if reg.empty:
+                # Neither the seed's candidates nor the front: nothing meets it.
+                raise missed
+            note = str(missed)
     trade = None
     # A family's measured map would be every member's worst case; not drawn.
     if fam is None and (measured or kind == "pareto"):
@@ -620,8 +648,8 @@ def _optimum(
     sigma: float | None,
     zeta: float | None,
     w1: float,
-) -> tuple[Any, str]:
-    """(the optimum with its load IAE, "") or (None, why there is none)."""
+) -> tuple[Any, SpecificationError | None]:
+    """(the optimum with its load IAE, None) or (None, why there is none)."""
     try:
         # The finer check of a family's optimum is the catalogue's (every
         # candidate, "opt" among them): one warning, not two.
@@ -631,9 +659,9 @@ def _optimum(
                 plant, settling_time=target, overshoot=overshoot, sigma=sigma, zeta=zeta, w1=w1
             )
     except SpecificationError as exc:
-        return None, str(exc)
+        return None, exc
     iae = max(step_response(p, opt.kp, opt.ki, input="load").iae for p in members(plant))
-    return _WithIae(opt.kp, opt.ki, opt.J, iae), ""
+    return _WithIae(opt.kp, opt.ki, opt.J, iae), None
 
 
 @dataclass(frozen=True)

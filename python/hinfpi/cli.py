@@ -479,6 +479,8 @@ def _design(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     print(f"{'family' if cat.family else 'plant':<8}{plant}")
     rule = cat.rule.split(":")[0]
     print(f"spec    sigma = {cat.sigma:.5g} ({rule})")
+    if cat.placement_note():
+        print(f"note    {cat.placement_note()}")
     measured = cat.measured
     print(
         f"{'':4}{'kp':>10}{'ki':>10}{'Kc':>9}{f'Ti [{unit}]':>10}{'J':>9}{'Ms':>7}{'PM':>7}"
@@ -531,7 +533,8 @@ def _region(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     elif best.sigma > 0:
         print(
             f"max decay  sigma* = {best.sigma:.6g} at kp = {best.kp:.6g}, ki = {best.ki:.6g}"
-            f"  (settling time >= {math.log(50.0) / best.sigma:.4g})"
+            f"  (the envelope rule's settling time ln(50)/sigma* = "
+            f"{math.log(50.0) / best.sigma:.4g}; measured ones can be shorter)"
         )
     else:
         print(f"max decay  sigma* = {best.sigma:.6g}: no PI stabilises this plant")

@@ -386,7 +386,7 @@ figcaption {{ color: #555; font-size: 0.9em; }}
 Ti is given in {"minutes" if time_unit == "min" else "seconds"}.</p>
 <p><b>Specification</b>: {spec}{zeta}. Rule: {html.escape(cat.rule)}.</p>
 <p><b>Criterion</b>: J = sup |S(jω)| over 0 &lt; ω ≤ {band}.
-Candidates placed: {html.escape(cat.placement)}.</p>
+Candidates placed: {html.escape(cat.placement)}. {html.escape(cat.placement_note())}</p>
 <p class="rec"><b>Recommended</b>: {best.name}, kp = {best.kp:.6g}, ki = {best.ki:.6g};
 in ideal form Kc = {best.kp:.6g}, Ti = {bti:.5g} {time_unit} (least J = {best.J:.6g};
 Ms = {best.margins.ms:.4g}, phase margin
