@@ -22,6 +22,8 @@ from hinfpi.errors import ArgumentError, ArgumentTypeError, HinfpiError, PlantEr
         ([1, 2], [1, 1], 0.5, PlantError, "neutral"),
         (["a"], [1, 1], 0.0, ArgumentTypeError, "num"),
         ([1j], [1, 1], 0.0, ArgumentTypeError, "num"),
+        # As a scalar bool is refused: True is no coefficient (hostile finding).
+        ([True], [1, 1], 0.0, ArgumentTypeError, "num: must hold real numbers, got dtype bool"),
         ([[1, 2]], [1, 1, 1], 0.0, PlantError, "SISO"),
     ],
 )
@@ -215,3 +217,10 @@ def test_a_grid_beyond_the_machines_memory_is_refused(run):
     axis = np.linspace(0.01, 1.0, 100_000)
     with pytest.raises(ArgumentError, match=r"^kp, ki: a 100000 x 100000 grid needs about .* GB"):
         run(P, axis, 0.1 * axis)
+
+
+def test_bool_gain_arrays_are_refused_as_bool_gains_are():
+    with pytest.raises(ArgumentTypeError, match="^kp: must hold real numbers, got dtype bool"):
+        hinfpi.contains(P, [True, False], [0.01, 0.02])
+    with pytest.raises(ArgumentTypeError, match="^kp: must hold real numbers, got dtype bool"):
+        hinfpi.sensitivity_peak(P, True, 0.01)

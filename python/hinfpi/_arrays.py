@@ -13,12 +13,13 @@ from .errors import ArgumentError, ArgumentTypeError, ShapeError
 
 
 def real_array(value: Any, name: str) -> NDArray[np.float64]:
-    """`value` as a float64 array, refusing complex, text and object input."""
+    """`value` as a float64 array, refusing complex, text, object and bool
+    input (as `real_number` refuses a bool: True is no gain)."""
     try:
         arr = np.asarray(value)
     except Exception as exc:  # ragged sequences and the like
         raise ArgumentTypeError(f"{name}: not an array of numbers ({exc})") from None
-    if arr.dtype.kind not in "biuf":
+    if arr.dtype.kind not in "iuf":
         raise ArgumentTypeError(f"{name}: must hold real numbers, got dtype {arr.dtype}")
     return arr.astype(np.float64)
 
