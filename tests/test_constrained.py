@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from test_timesweep import last_exit, rk4_delay
+from test_timesweep import control_loop, last_exit, rk4_delay
 
 import hinfpi
 from hinfpi.errors import SpecificationError
@@ -54,7 +54,10 @@ def test_cstr_at_90_s_settles_in_time_and_beats_c1():
     # Reported as step_response measures it; verified by another scheme.
     assert cert["step_response"]["settling_time"] <= 90.0
     assert cert["step_response"]["settling_time"] == pytest.approx(opt.settling_time, rel=1e-6)
-    assert opt.settling_time == hinfpi.step_response(CSTR, opt.kp, opt.ki).settling_time
+    # Measured over the search's 10 Ts (the own horizon of a near-P answer
+    # can be too long to simulate), so to the engine's accuracy.
+    own = hinfpi.step_response(CSTR, opt.kp, opt.ki).settling_time
+    assert opt.settling_time == pytest.approx(own, rel=1e-9)
     assert max(cert["final_cell"]) < 1e-4
 
 
@@ -198,3 +201,22 @@ def test_the_fastest_reported_is_its_controllers_whatever_is_asked(plant, asked,
         assert math.isfinite(err.fastest)
         t, yr, _ = rk4_delay(plant, err.kp, err.ki, 4 * err.fastest, per_delay=per_delay)
         assert last_exit(t, yr, 1.0, 0.02) == pytest.approx(err.fastest, rel=1e-3)
+
+
+def test_a_near_p_answer_is_measured_over_the_searchs_horizon():
+    # The least J at 42.8 s on a delay-free resonant plant is nearly a P
+    # controller (ki ~ 1e-5): its own horizon follows a slow mode of tiny
+    # residue (1.4e8 s), and measuring the answer there was refused
+    # (hostile finding). Checked by python-control's exact response.
+    plant = hinfpi.Plant([1.0], [1.0, 0.2, 1.0])
+    opt = hinfpi.optimize(plant, settling_time=42.8018)
+    assert opt.settling_time <= 42.8018
+    t, yr, _ = control_loop(plant, opt.kp, opt.ki, 200.0, n=400_001)
+    assert last_exit(t, yr, 1.0, 0.02) == pytest.approx(opt.settling_time, rel=1e-5)
+
+
+def test_an_unbounded_region_says_where_it_was_searched():
+    # 1/(s²+0.2s+1) is stable for any kp > -1: faster PIs lie past the window
+    # (39.2 s at kp = 3000), so "no PI settles within 40" was false.
+    with pytest.raises(SpecificationError, match=r"the window searched: the region runs past"):
+        hinfpi.optimize(hinfpi.Plant([1.0], [1.0, 0.2, 1.0]), settling_time=40.0)

@@ -217,6 +217,11 @@ def test_a_grid_beyond_the_machines_memory_is_refused(run):
     axis = np.linspace(0.01, 1.0, 100_000)
     with pytest.raises(ArgumentError, match=r"^kp, ki: a 100000 x 100000 grid needs about .* GB"):
         run(P, axis, 0.1 * axis)
+    # Sized before an axis is copied: one of 1e9 took 16 GB there. A
+    # broadcast view holds 1e9 values in 8 bytes.
+    huge = np.broadcast_to(np.float64(0.01), (10**9,))
+    with pytest.raises(ArgumentError, match=r"^kp, ki: a 1 x 1000000000 grid"):
+        run(P, [0.2], huge)
 
 
 def test_bool_gain_arrays_are_refused_as_bool_gains_are():

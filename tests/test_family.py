@@ -195,7 +195,10 @@ def test_optimize_is_no_worse_than_a_dense_grid_and_stable_for_all():
 def test_measured_optimize_settles_for_every_member():
     opt = hinfpi.optimize(FAM4, settling_time=120)
     assert max(r["settling_time"] for r in opt.certificate["members"]) <= 120
-    assert opt.settling_time == max(r["settling_time"] for r in opt.certificate["members"])
+    # The answer is measured over the search's 10 Ts, the members over their
+    # own horizons: the same to the engine's accuracy.
+    worst = max(r["settling_time"] for r in opt.certificate["members"])
+    assert opt.settling_time == pytest.approx(worst, rel=1e-9)
     # Independently: each member's Padé loop simulated by python-control.
     t = np.linspace(0, 600, 6001)
     for p in FAM4:

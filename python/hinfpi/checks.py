@@ -65,15 +65,17 @@ def check_grid(
     memory: past that the core's allocation fails, and a failed allocation
     aborts the interpreter (a 100 000 x 100 000 sweep asked for 80 GB,
     hostile finding)."""
-    kp, ki = _axis(kp, "kp", minimum), _axis(ki, "ki", minimum)
-    need, have = float(len(kp)) * len(ki) * bytes_per_pair, _memory()
+    # Sized before the axes are copied and checked: a 1e9-long axis alone
+    # took 16 GB there (hostile finding).
+    n_kp, n_ki = np.size(kp), np.size(ki)
+    need, have = float(n_kp) * n_ki * bytes_per_pair, _memory()
     if need > have / 2:
         raise ArgumentError(
-            f"kp, ki: a {len(kp)} x {len(ki)} grid needs about {need / 1e9:.3g} GB for its "
+            f"kp, ki: a {n_kp} x {n_ki} grid needs about {need / 1e9:.3g} GB for its "
             f"maps, more than half this machine's memory ({have / 1e9:.3g} GB); "
             "sweep it in tiles"
         )
-    return kp, ki
+    return _axis(kp, "kp", minimum), _axis(ki, "ki", minimum)
 
 
 def check_executor(executor: Any) -> Executor | None:

@@ -321,6 +321,8 @@ def measured_optimum(
     bounds: tuple[float, float, float, float],
     grid: int,
     starts: int,
+    *,
+    clipped: bool = False,
 ) -> tuple[float, float, float, float, dict[str, Any]]:
     """(kp, ki, J, w_peak, certificate): the least J over the region's
     controllers whose measured response meets `spec`, searched in `bounds`.
@@ -359,7 +361,7 @@ def measured_optimum(
         if math.isfinite(ts) and _verified(plant, spec, kp, ki) is not None:
             run((kp, ki))
         if not runs:
-            raise _infeasible(spec, ts, kp, ki)
+            raise _infeasible(spec, ts, kp, ki, bounds if clipped else None)
     runs.sort(key=lambda r: r["grid_J"])
     # The nested grids' best points, then the coarse grid's: a point whose
     # own simulation misses (a late bump, a grazing peak) passes the turn.
@@ -399,7 +401,7 @@ def measured_optimum(
             }
             return kp, ki, float(j), float(wp), certificate
     ts, kp, ki = _fastest(plant, spec, coarse)
-    raise _infeasible(spec, ts, kp, ki)
+    raise _infeasible(spec, ts, kp, ki, bounds if clipped else None)
 
 
 def _active(spec: Spec, g: _Grid, r: int, c: int) -> list[str]:
@@ -426,7 +428,17 @@ def _active(spec: Spec, g: _Grid, r: int, c: int) -> list[str]:
     return active
 
 
-def _infeasible(spec: Spec, ts: float, kp: float, ki: float) -> SpecificationError:
+def _infeasible(
+    spec: Spec,
+    ts: float,
+    kp: float,
+    ki: float,
+    window: tuple[float, float, float, float] | None,
+) -> SpecificationError:
+    """The error saying nothing meets `spec`, and the fastest found; with the
+    window searched when the region runs past it (faster PIs may lie beyond:
+    1/(s²+0.2s+1) settles in 39.2 s at kp = 3000, past a window to kp = 274,
+    hostile finding)."""
     what = []
     if spec.settling_time is not None:
         what.append(f"settles within {spec.settling_time:.4g}")
@@ -442,6 +454,11 @@ def _infeasible(spec: Spec, ts: float, kp: float, ki: float) -> SpecificationErr
     else:
         cut = "" if spec.horizon is None else f" within {spec.horizon:.4g} of simulation"
         reach = f"no {where} PI was found to settle at all{cut}"
-    return SpecificationError(
-        f"{name}: no PI {' and '.join(what)} for this plant; {reach}", ts, kp, ki
-    )
+    where = "for this plant"
+    if window is not None:
+        where = (
+            f"with kp in [{window[0]:.4g}, {window[1]:.4g}] and ki in "
+            f"[{window[2]:.4g}, {window[3]:.4g}] (the window searched: the region runs past "
+            "it, and faster PIs may lie beyond)"
+        )
+    return SpecificationError(f"{name}: no PI {' and '.join(what)} {where}; {reach}", ts, kp, ki)

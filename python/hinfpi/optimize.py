@@ -203,14 +203,19 @@ def optimize(
     box = (x0 - pad * (x1 - x0), x1 + pad * (x1 - x0), y0 - pad * (y1 - y0), y1 + pad * (y1 - y0))
     if measured:
         spec = Spec(settling_time, overshoot, sig, zeta, w1)
-        kp, ki, j, wp, certificate = measured_optimum(plant, spec, box, grid, starts)
+        kp, ki, j, wp, certificate = measured_optimum(
+            plant, spec, box, grid, starts, clipped=reg.clipped
+        )
     else:
         kp, ki, j, wp, certificate = _region_optimum(plant, sig, zeta, w1, box, grid, starts, tol)
     on_boundary = float(abscissa(plant, kp, ki)) > -sig - 1e-6 * max(sig, 1e-3)
     certificate = {"rule": rule, **certificate, "on_boundary": bool(on_boundary)}
     # As step_response measures it (the measured search's verification by
     # another scheme is in the certificate).
-    own = worst_reference(plant, kp, ki)
+    # Over the horizon the search measured (10 Ts): a near-P answer's own
+    # horizon follows its slowest mode, whose residue is tiny (1.4e8 s for
+    # ki = 8.5e-6 on 1/(s²+0.2s+1), hostile finding), and was refused.
+    own = worst_reference(plant, kp, ki, horizon=spec.horizon if measured else None)
     active = certificate.pop("active", ["sigma"] if on_boundary and sig > 0 else [])
     member = None
     if isinstance(plant, Family):

@@ -112,6 +112,12 @@ class Region:
         return len(self.polygons) == 0
 
     @property
+    def clipped(self) -> bool:
+        """Whether the region runs past its window (unbounded, as for some
+        delay-free plants in kp): its bounds are then the window's."""
+        return not self.empty and _touches_edge(self.geometry, self.window)
+
+    @property
     def bounds(self) -> tuple[float, float, float, float] | None:
         """``(kp_min, kp_max, ki_min, ki_max)`` of the admissible cells, or None."""
         if self.empty:

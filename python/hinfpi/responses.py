@@ -357,12 +357,18 @@ def simulated(
 
 
 def worst_reference(
-    plant: Plant | Family, kp: float, ki: float, *, band: float = 0.02
+    plant: Plant | Family,
+    kp: float,
+    ki: float,
+    *,
+    band: float = 0.02,
+    horizon: float | None = None,
 ) -> dict[str, float]:
     """The reference step's metrics, or for a family the slowest settling
-    time and the largest overshoot over its members (each member over its
-    own horizon)."""
-    rs = step_response(plant, kp, ki, band=band)
+    time and the largest overshoot over its members, each over its own
+    horizon or over `horizon`."""
+    t = None if horizon is None else np.linspace(0.0, horizon, 2001)
+    rs = step_response(plant, kp, ki, t, band=band)
     rs = rs if isinstance(rs, tuple) else (rs,)
     return {
         "settling_time": max(r.settling_time for r in rs),
