@@ -19,11 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .criterion import sensitivity_peak
-from .errors import ArgumentError, SpecificationError
+from .errors import SpecificationError
 from .family import Family, members
 from .plant import Plant
 from .region import contains
-from .responses import ENGINE_STEPS, StepResponse, default_horizon, simulated
+from .responses import StepResponse, default_horizon, measured, simulated
 from .sweep import grid_j, local_minima
 from .timesweep import measure_pairs
 
@@ -46,7 +46,7 @@ VERIFY_TRIES = 25
 FASTEST_STARTS = 3
 FASTEST_ROUNDS = 6
 #: Seeds that do not meet the specification yet start nested grids too, if
-#: they miss it by at most this factor (see _violation): a feasible set
+#: they miss it by at most this factor (see _objective): a feasible set
 #: thinner than a cell shows on the coarse grid as near misses.
 SLACK = 1.5
 
@@ -203,7 +203,7 @@ def _fastest(plant: Plant | Family, spec: Spec, coarse: _Grid) -> tuple[float, f
     the coarse grid's FASTEST_STARTS fastest local minima), of controllers
     within the overshoot bound if one is given (else of all): (settling
     time, kp, ki). Each candidate is measured again by its own run
-    (:func:`hinfpi.step_response`'s engine, ENGINE_STEPS steps), and the
+    (:func:`hinfpi.step_response`'s engine, `responses.measured`), and the
     least of those is the answer: the infimum sits where a peak grazes the
     band, a knife edge, and what is reported holds for its controller.
 
@@ -228,8 +228,6 @@ def _fastest(plant: Plant | Family, spec: Spec, coarse: _Grid) -> tuple[float, f
         # Nothing settles within the horizon: ten times as long.
         horizon = HORIZON_FACTOR * (horizon if found is None else found[2])
         g = _evaluate(plant, spec, g.kp, g.ki, horizon)
-    if _pick(g, g.settling, mask(g)) is None:
-        return math.inf, math.nan, math.nan
     best = (math.inf, math.nan, math.nan)
     for start in _starts(g, g.settling, mask(g), FASTEST_STARTS):
         _, last = _zoom(
@@ -242,20 +240,11 @@ def _fastest(plant: Plant | Family, spec: Spec, coarse: _Grid) -> tuple[float, f
             if not ok[r, c]:
                 break
             kp, ki = float(last.kp[c]), float(last.ki[r])
-            own = max(_own_settling(p, spec.band, kp, ki, horizon) for p in members(plant))
+            own_runs = [measured(p, kp, ki, spec.band, max_horizon=horizon) for p in members(plant)]
+            own = max(math.inf if m is None else m["settling_time"] for m in own_runs)
             if own < best[0]:
                 best = (own, kp, ki)
     return best
-
-
-def _own_settling(plant: Plant, band: float, kp: float, ki: float, horizon: float | None) -> float:
-    """The settling time by :func:`hinfpi.step_response`'s engine over the
-    loop's own horizon, at most `horizon`; inf where it cannot be measured."""
-    try:
-        m = measure_pairs(plant, [kp], [ki], band=band, steps=ENGINE_STEPS, max_horizon=horizon)
-    except ArgumentError:
-        return math.inf
-    return float(m["settling_time"][0])
 
 
 def _ki_axis(y0: float, y1: float, n: int) -> NDArray[np.float64]:

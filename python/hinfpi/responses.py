@@ -171,8 +171,6 @@ def default_horizon(plant: Plant, kp: float, ki: float, band: float = 0.02) -> f
 
 # The core's limit on simulation steps.
 MAX_STEPS = 50_000_000
-#: Most times a default horizon is stretched fourfold (as time_sweep's).
-EXTENSIONS = 3
 
 
 def _grid(plant: Plant, horizon: float) -> tuple[float, int]:
@@ -194,16 +192,26 @@ ENGINE_STEPS = 20_000
 _NOT_MEASURED = (math.nan, math.nan, math.nan)
 
 
-def _measured(
-    plant: Plant, kp: float, ki: float, horizon: float, band: float
+def measured(
+    plant: Plant,
+    kp: float,
+    ki: float,
+    band: float,
+    *,
+    horizon: float | None = None,
+    max_horizon: float | None = None,
 ) -> dict[str, float] | None:
-    """:func:`~hinfpi.time_sweep`'s measures of a stable loop over `horizon`:
-    peaks and exits found between the steps, on their quintics (a last peak
-    out of the band between two samples in it, missed on the samples, put
-    a settling time 1.2 % early). None for a loop it does not measure
-    (unstable), or whose steps it cannot take (see ``time_sweep``)."""
+    """:func:`~hinfpi.time_sweep`'s measures of a stable loop over `horizon`,
+    or over its own (None, at most `max_horizon`), stretched as time_sweep
+    stretches it while the loop has not settled: peaks and exits found
+    between the steps, on their quintics (a last peak out of the band
+    between two samples in it, missed on the samples, put a settling time
+    1.2 % early). None for a loop it does not measure (unstable), or whose
+    steps it cannot take (see ``time_sweep``)."""
     try:
-        m = measure_pairs(plant, [kp], [ki], t=horizon, band=band, steps=ENGINE_STEPS)
+        m = measure_pairs(
+            plant, [kp], [ki], t=horizon, band=band, steps=ENGINE_STEPS, max_horizon=max_horizon
+        )
     except ArgumentError:
         return None
     return {k: float(v[0]) for k, v in m.items()} if m["stable"][0] else None
@@ -303,32 +311,26 @@ def simulated(
         raise ArgumentError(f"band: must lie in (0, 1), got {band}")
     if input not in ("reference", "load"):
         raise ArgumentError(f"input: must be 'reference' or 'load', got {input!r}")
-    measured = None
+    metrics = None
     if t is None:
         times = np.empty(0)
         horizon = default_horizon(plant, kp, ki, band)
         if engine:
-            measured = _measured(plant, kp, ki, horizon, band)
-            # As time_sweep does: the rule reads the slowest mode's decay, not
-            # its residue, so a stable loop still out of the band at the end
-            # runs again, four times as long (a 4012 % overshoot of
-            # 1/(s - 1) e^{-0.9 s} settling at 129.0 s after a horizon of
-            # 125.8 s, hostile finding), while the steps allow.
-            for _ in range(EXTENSIONS):
-                late = measured is not None and any(
-                    math.isinf(measured[k]) for k in ("settling_time", "load_recovery_time")
-                )
-                if not late or _grid(plant, 4.0 * horizon)[1] > MAX_STEPS:
-                    break
-                horizon *= 4.0
-                measured = _measured(plant, kp, ki, horizon, band)
+            # The loop's own horizon, as time_sweep takes it: stretched while
+            # a stable loop has not settled (the rule reads the slowest
+            # mode's decay, not its residue: a 4012 % overshoot of
+            # 1/(s - 1) e^{-0.9 s} settles at 129.0 s after a horizon of
+            # 125.8 s, and was reported inf; hostile finding).
+            metrics = measured(plant, kp, ki, band)
+            if metrics is not None:
+                horizon = metrics["horizon"]
     else:
         times = finite_array(t, "t")
         if times.ndim != 1 or len(times) < 2 or times[0] < 0 or np.any(np.diff(times) <= 0):
             raise ArgumentError("t: must be a 1-D increasing grid of times >= 0")
         horizon = float(times[-1])
         if engine:
-            measured = _measured(plant, kp, ki, horizon, band)
+            metrics = measured(plant, kp, ki, band, horizon=horizon)
     h, steps = _grid(plant, horizon)
     if steps > MAX_STEPS:
         # Explicit RK4 must resolve the fastest pole over the whole horizon.
@@ -341,14 +343,14 @@ def simulated(
     tt, y, u, y_at, u_at = plant._core.step_response(
         (kp, ki), input == "load", h, steps, np.ascontiguousarray(times)
     )
-    if measured is None:
+    if metrics is None:
         ref, load = _sampled(plant, kp, ki, input, band, tt, y)
     elif input == "reference":
-        ref = tuple(measured[k] for k in ("settling_time", "overshoot", "rise_time"))
+        ref = tuple(metrics[k] for k in ("settling_time", "overshoot", "rise_time"))
         load = _NOT_MEASURED
     else:
         ref = _NOT_MEASURED
-        load = tuple(measured[k] for k in ("load_iae", "load_peak", "load_recovery_time"))
+        load = tuple(metrics[k] for k in ("load_iae", "load_peak", "load_recovery_time"))
     if t is not None:
         tt, y, u = times, y_at, u_at
     for a in (tt, y, u):
