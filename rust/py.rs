@@ -244,16 +244,34 @@ impl CorePlant {
         let (kp, ki) = gains(&kp, &ki)?;
         let (w, w1) = (slice(&band.0, "w")?, band.1);
         let region = DRegion::new(region.0, region.1)?;
-        let s = run(py, || {
-            crate::sweep::sweep(&self.0, (kp, ki), (w, w1), region, abscissa)
-        })?;
+        // numpy's arrays, written in place: it asks for huge pages where
+        // the kernel gives them, so a large map is not faulted in 4 KiB at
+        // a time at every sweep.
+        let n = kp.len() * ki.len();
+        let (j, w_peak) = (PyArray1::zeros(py, n, false), PyArray1::zeros(py, n, false));
+        let a = PyArray1::zeros(py, if abscissa { n } else { 0 }, false);
+        let admissible = PyArray1::zeros(py, n, false);
+        {
+            let (mut jw, mut ww) = (j.readwrite(), w_peak.readwrite());
+            let (mut aw, mut mw) = (a.readwrite(), admissible.readwrite());
+            let writable = |e: numpy::AsSliceError| Error::argument("maps", e.to_string());
+            let maps = crate::sweep::Maps {
+                j: jw.as_slice_mut().map_err(writable)?,
+                w_peak: ww.as_slice_mut().map_err(writable)?,
+                abscissa: aw.as_slice_mut().map_err(writable)?,
+                admissible: mw.as_slice_mut().map_err(writable)?,
+            };
+            run(py, || {
+                crate::sweep::sweep_into(&self.0, (kp, ki), (w, w1), region, maps)
+            })?;
+        }
         PyTuple::new(
             py,
             [
-                PyArray1::from_vec(py, s.j).into_any(),
-                PyArray1::from_vec(py, s.w_peak).into_any(),
-                PyArray1::from_vec(py, s.abscissa).into_any(),
-                PyArray1::from_vec(py, s.admissible).into_any(),
+                j.into_any(),
+                w_peak.into_any(),
+                a.into_any(),
+                admissible.into_any(),
             ],
         )
     }

@@ -13,6 +13,7 @@ use crate::prepared::Prepared;
 use crate::region::{crb_extent, crb_point, rrb_line, sample_crb, DRegion, Membership, Window};
 use crate::roots::Workspace;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Sampling of the complex-root boundary, as a fraction of the window's
 /// spans; a piece of the curve is trusted to stay within its own length
@@ -71,25 +72,42 @@ impl Boundaries {
                 [t, kp, ki]
             };
             // Pieces are split until each is short or its box, grown by
-            // its length, stays off the window.
-            let mut stack = Vec::new();
-            let mut splits = 0;
-            for q in pts.windows(2) {
-                stack.push((q[0], q[1], 0u32));
+            // its length, stays off the window: in parallel, as the splits
+            // of one piece do not depend on another's.
+            let splits = AtomicUsize::new(0);
+            let split = |mut out: Vec<[f64; 4]>, q: &[[f64; 3]]| {
+                let mut stack = vec![(q[0], q[1], 0u32)];
                 while let Some((a, b, depth)) = stack.pop() {
                     match piece_box(&window, a, b, tol) {
                         Piece::Off => {}
-                        Piece::Box(bx) => boxes.push(bx),
-                        Piece::Long if depth < 60 && splits < MAX_POINTS => {
-                            splits += 1;
+                        Piece::Box(bx) => out.push(bx),
+                        Piece::Long
+                            if depth < 60
+                                && splits.fetch_add(1, Ordering::Relaxed) < MAX_POINTS =>
+                        {
                             let mid = at(0.5 * (a[0] + b[0]));
                             stack.push((mid, b, depth + 1));
                             stack.push((a, mid, depth + 1));
                         }
-                        Piece::Long => return Ok(None),
+                        Piece::Long => return None,
                     }
                 }
-            }
+                Some(out)
+            };
+            // (In order: a reduction joins neighbouring runs.)
+            let found = crate::parallel(pts.len(), |min_len| {
+                pts.par_windows(2)
+                    .with_min_len(min_len)
+                    .try_fold(Vec::new, split)
+                    .try_reduce(Vec::new, |mut a, b| {
+                        a.extend(b);
+                        Some(a)
+                    })
+            });
+            let Some(found) = found else {
+                return Ok(None);
+            };
+            boxes.extend(found);
         }
         let (a, b, c) = rrb_line(p, region.sigma);
         let lines = if a == 0.0 && b == 0.0 {

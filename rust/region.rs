@@ -7,6 +7,8 @@ use crate::poly;
 use crate::prepared::Prepared;
 use crate::roots::{RootFinder, Workspace};
 use num_complex::Complex64 as C;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Where an edge's t = 0 end is taken, per unit of the plant's slowest
 /// scale: the complex-root boundary only approaches t = 0. Per unit of its
@@ -277,6 +279,9 @@ fn near_roots(plant: &Plant, edge: Edge) -> impl Iterator<Item = f64> {
     })
 }
 
+/// Intervals of the starting grid per task of `sample_crb`.
+const SAMPLE_RUN: usize = 2;
+
 /// Samples the complex-root boundary on `edge` for t in [t0, t1], refining
 /// until consecutive points near the window are closer than `tol` (as a
 /// fraction of the window's spans). Returns (t, kp, ki) in order of t.
@@ -328,23 +333,67 @@ pub fn sample_crb(
         let d = ((p[1] - q[1]) / w).hypot((p[2] - q[2]) / h);
         near && (d > tol || d.is_nan())
     };
-    let mut out = Vec::with_capacity(ts.len() * 2);
-    let mut stack = Vec::new();
-    let mut prev = at(ts[0]);
-    out.push(prev);
-    for &t in &ts[1..] {
-        stack.push((at(t), 0u32));
-        while let Some((next, depth)) = stack.pop() {
-            if depth < 40 && out.len() + stack.len() < max_points && far(&prev, &next) {
-                let mid = at(0.5 * (prev[0] + next[0]));
-                stack.push((next, depth + 1));
-                stack.push((mid, depth + 1));
-            } else {
+    // The intervals of the starting grid are refined independently: in
+    // parallel, a few to a task. The result is the serial refinement's
+    // whenever that never meets `max_points` (it holds no more points than
+    // the parallel one), which otherwise runs instead.
+    let refine = |ends: &[[f64; 3]], base: usize, bail: bool| {
+        let (mut out, mut stack, mut prev) = (Vec::new(), Vec::new(), ends[0]);
+        for &end in &ends[1..] {
+            stack.push((end, 0u32));
+            while let Some((next, depth)) = stack.pop() {
+                if depth < 40 && far(&prev, &next) {
+                    if base + out.len() + stack.len() < max_points {
+                        let mid = at(0.5 * (prev[0] + next[0]));
+                        stack.push((next, depth + 1));
+                        stack.push((mid, depth + 1));
+                        continue;
+                    }
+                    if bail {
+                        return None;
+                    }
+                }
                 out.push(next);
                 prev = next;
             }
         }
-    }
+        Some(out)
+    };
+    let (points, parts) = crate::parallel(ts.len() * 16, |min_len| {
+        let points: Vec<[f64; 3]> = ts
+            .par_iter()
+            .with_min_len(min_len)
+            .map(|&t| at(t))
+            .collect();
+        // Points made by the tasks done so far: bounds the memory of a
+        // refinement that meets max_points.
+        let made = AtomicUsize::new(1);
+        let parts: Option<Vec<Vec<[f64; 3]>>> = (0..points.len() - 1)
+            .into_par_iter()
+            .step_by(SAMPLE_RUN)
+            .with_min_len(min_len)
+            .map(|k| {
+                let ends = &points[k..(k + SAMPLE_RUN + 1).min(points.len())];
+                let part = refine(ends, made.load(Ordering::Relaxed), true)?;
+                made.fetch_add(part.len(), Ordering::Relaxed);
+                Some(part)
+            })
+            .collect();
+        (points, parts)
+    });
+    let out = match parts {
+        Some(parts) if 1 + parts.iter().map(Vec::len).sum::<usize>() < max_points => {
+            let mut out = Vec::with_capacity(1 + parts.iter().map(Vec::len).sum::<usize>());
+            out.push(points[0]);
+            parts.into_iter().for_each(|p| out.extend(p));
+            out
+        }
+        _ => {
+            let mut out = vec![points[0]];
+            out.extend(refine(&points, 1, false).unwrap_or_default());
+            out
+        }
+    };
     Ok(out)
 }
 
@@ -382,6 +431,35 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn parallel_sampling_is_the_serial_one() {
+        // The refinement runs interval by interval in parallel; where the
+        // point budget binds, the serial one runs: both ways a curve in
+        // order, and the same points whenever the budget does not bind.
+        let p = Plant::new(&[1.308], &[84.347, 19.756, 1.0], 4.896).unwrap();
+        let win = Window {
+            kp: (-0.16, 2.01),
+            ki: (0.002, 0.097),
+        };
+        let edge = Edge::Line { sigma: 0.03 };
+        let (t0, t1) = (1e-3, crb_extent(&p, edge, &win).unwrap());
+        let all = sample_crb(&p, edge, (t0, t1), &win, 2.5e-4, 1_000_000).unwrap();
+        assert!(all.len() > 5000, "{}", all.len());
+        // Just enough for the parallel pass, then the serial one with a
+        // budget that the points it makes never meet.
+        for budget in [all.len() + 1, all.len()] {
+            let same = sample_crb(&p, edge, (t0, t1), &win, 2.5e-4, budget).unwrap();
+            assert_eq!(all, same);
+        }
+        let cut = sample_crb(&p, edge, (t0, t1), &win, 2.5e-4, 2000).unwrap();
+        assert!(cut.len() < all.len() && cut.len() <= 2000 + 1000);
+        assert!(cut.windows(2).all(|q| q[0][0] < q[1][0]));
+        assert_eq!((cut[0], cut[cut.len() - 1]), (all[0], all[all.len() - 1]));
+        // Every point is one the unbounded refinement has too.
+        let ts: std::collections::HashSet<u64> = all.iter().map(|q| q[0].to_bits()).collect();
+        assert!(cut.iter().all(|q| ts.contains(&q[0].to_bits())));
     }
 
     #[test]

@@ -275,38 +275,80 @@ fn row_of(rows: &GridRows, r: usize) -> Option<&[Interval]> {
     rows.as_ref().and_then(|rows| rows[r].as_deref())
 }
 
+/// The maps a sweep writes, row-major over (ki, kp), each as long as the
+/// grid (`abscissa` empty when not wanted).
+pub struct Maps<'a> {
+    pub j: &'a mut [f64],
+    pub w_peak: &'a mut [f64],
+    pub abscissa: &'a mut [f64],
+    pub admissible: &'a mut [bool],
+}
+
 /// Sweeps the grid kp_axis × ki_axis (rows: ki); the abscissa map only when
 /// asked (it costs a root search at every point, the masks do not).
 /// Memory is O(grid + frequencies).
 pub fn sweep(
     plant: &Prepared,
-    (kp_axis, ki_axis): (&[f64], &[f64]),
-    (w, w1): (&[f64], f64),
+    axes: (&[f64], &[f64]),
+    band: (&[f64], f64),
     region: DRegion,
     with_abscissa: bool,
 ) -> Result<Sweep> {
+    let n = axes.0.len() * axes.1.len();
+    let mut out = Sweep {
+        j: vec![0.0; n],
+        w_peak: vec![0.0; n],
+        abscissa: vec![f64::NAN; if with_abscissa { n } else { 0 }],
+        admissible: vec![false; n],
+    };
+    let maps = Maps {
+        j: &mut out.j,
+        w_peak: &mut out.w_peak,
+        abscissa: &mut out.abscissa,
+        admissible: &mut out.admissible,
+    };
+    sweep_into(plant, axes, band, region, maps)?;
+    Ok(out)
+}
+
+/// `sweep` into maps the caller holds (numpy's own arrays, say, whose pages
+/// a fresh allocation of this size would fault in one by one).
+pub fn sweep_into(
+    plant: &Prepared,
+    (kp_axis, ki_axis): (&[f64], &[f64]),
+    (w, w1): (&[f64], f64),
+    region: DRegion,
+    out: Maps,
+) -> Result<()> {
     let peaks = Peaks::new(plant, w, w1, Guard::Rivals)?;
     crate::check_finite(kp_axis, ki_axis)?;
     let admit = Membership::new(plant, region)?;
     let stab = Stability::new(plant)?;
     let (nx, ny) = (kp_axis.len(), ki_axis.len());
-    let mut out = Sweep {
-        j: vec![0.0; nx * ny],
-        w_peak: vec![0.0; nx * ny],
-        abscissa: vec![f64::NAN; if with_abscissa { nx * ny } else { 0 }],
-        admissible: vec![false; nx * ny],
-    };
+    let with_abscissa = !out.abscissa.is_empty();
+    let lengths = [out.j.len(), out.w_peak.len(), out.admissible.len()];
+    if lengths.iter().any(|&l| l != nx * ny) || (with_abscissa && out.abscissa.len() != nx * ny) {
+        return Err(Error::argument(
+            "maps",
+            format!("need {} values each (the grid), got {lengths:?}", nx * ny),
+        ));
+    }
     if nx == 0 || ny == 0 {
-        return Ok(out);
+        return Ok(());
     }
     // Stability is its own mask unless the D-region is the half-plane.
     let separate = region != DRegion::new(0.0, None)?;
-    let admit_rows = grid_rows(plant, &admit, kp_axis, ki_axis)?;
-    let stab_rows = if separate {
-        grid_rows(plant, &stab.pi, kp_axis, ki_axis)?
-    } else {
-        None
-    };
+    // The two sets of crossings, side by side.
+    let (admit_rows, stab_rows) = crate::parallel(nx * ny, |_| {
+        rayon::join(
+            || grid_rows(plant, &admit, kp_axis, ki_axis),
+            || match separate {
+                true => grid_rows(plant, &stab.pi, kp_axis, ki_axis),
+                false => Ok(None),
+            },
+        )
+    });
+    let (admit_rows, stab_rows) = (admit_rows?, stab_rows?);
     crate::parallel(nx * ny, |min_len| {
         out.j
             .par_chunks_mut(nx)
@@ -361,7 +403,7 @@ pub fn sweep(
                 })
         });
     }
-    Ok(out)
+    Ok(())
 }
 
 /// J = sup |S(jω)| over the band and the frequency of the peak, per (kp, ki)

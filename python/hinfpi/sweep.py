@@ -182,12 +182,12 @@ def grid_maps(
     zeta: float | None,
     w1: float,
     w: Any = None,
-) -> tuple[NDArray, NDArray, NDArray[np.bool_], NDArray[np.intp], Any]:
+) -> tuple[NDArray, NDArray, NDArray[np.bool_], NDArray[np.intp] | None, Any]:
     """J, w_peak, the D-region mask and the worst member over ``kp × ki``
     (checked axes), without the refined best; and the frequency grid used.
     For a family: the worst member's J and its w_peak, the joint mask, and
     the grids as a tuple, one per member; each member's default grid is its
-    own."""
+    own. A single plant has no member map (None)."""
     plants = members(plant)
     given = member_grids(plant, w) if isinstance(plant, Family) else [w]
     shape = (len(ki), len(kp))
@@ -204,7 +204,7 @@ def grid_maps(
         grids.append(g)
     if not isinstance(plant, Family):
         j, w_peak, ok = maps[0]
-        return j, w_peak, ok, np.zeros(shape, dtype=np.intp), grids[0]
+        return j, w_peak, ok, None, grids[0]
     j = np.stack([m[0] for m in maps])
     member = np.argmax(j, axis=0)
     pick = member[None]
@@ -275,7 +275,10 @@ def sweep(
     shape = j.shape
 
     # The arguments are checked: straight to the core, member by member (a
-    # tenth of the public functions' cost, most of the refinement's time).
+    # tenth of the public functions' cost, most of the refinement's time),
+    # J as the map's cells have it (beside a delay, every grid minimum that
+    # could hide a deeper dip refined: the same J to 1e-9 at a third of the
+    # cover's cost); the point found is then covered.
     cores = [p._core for p in plants]
     grids = w if isinstance(plant, Family) else (w,)
 
@@ -284,7 +287,7 @@ def sweep(
         if not all(c.contains((sigma, zeta), *pair)[0] for c in cores):
             return math.inf
         return max(
-            float(c.sensitivity_peak((g, w1), *pair)[0][0])
+            float(c.sensitivity_peak((g, w1), *pair, False)[0][0])
             for c, g in zip(cores, grids, strict=True)
         )
 
@@ -299,7 +302,8 @@ def sweep(
             refined = (float(kp[c]), float(ki[r]), float(j[r, c]), float(wp[r, c]))
         best = SweepBest(*refined, float(kp[c]), float(ki[r]), float(j[r, c]))
     for x_ in (j, wp, ok, member):
-        x_.setflags(write=False)
+        if x_ is not None:
+            x_.setflags(write=False)
     if isinstance(plant, Family):
         return FamilySweep(plant, sigma, zeta, w1, kp, ki, w, j, wp, ok, best, member)
     return Sweep(plant, sigma, zeta, w1, kp, ki, w, j, wp, ok, best)
