@@ -161,6 +161,24 @@ def test_fopdt_exact_delay_matches_published_range(k, T, L):
         assert cut.bounds[3] == pytest.approx(ki_max(kp), rel=2e-3)
 
 
+@pytest.mark.parametrize("k", [1e-200, 1e-150, 1e-110, 1e110, 1e150, 1e200])
+def test_extreme_gains_keep_the_published_range(k):
+    # The region scales as 1/k. At |log10 k| >= 104 the cells were lost in
+    # GEOS's noding (the bounds came out a window's), and at 1e±200 |num|²
+    # left doubles (no boundary at all, or a builtin ValueError).
+    plant = hinfpi.Plant.fopdt(k, 2.0, 1.0)
+    kp_lo, kp_hi, ki_max = _fopdt_published(k, 2.0, 1.0)
+    x0, x1, y0, y1 = hinfpi.region(plant).bounds
+    span = kp_hi - kp_lo
+    assert x0 == pytest.approx(kp_lo, abs=2e-3 * span)
+    assert x1 == pytest.approx(kp_hi, abs=2e-3 * span)
+    assert abs(y0) <= 1e-9 * span
+    kp = kp_lo + 0.5 * span
+    assert y1 >= ki_max(kp)
+    got = hinfpi.region(plant).contains(kp, np.array([0.02, 0.97, 1.03]) * ki_max(kp))
+    np.testing.assert_array_equal(got, [True, True, False])
+
+
 def test_sigma_beyond_max_decay_gives_empty_region():
     plant = hinfpi.examples.cstr()
     best = hinfpi.max_decay(plant)

@@ -210,13 +210,14 @@ def _line_through(
 
 
 def _linework(
-    crb: Curve, rrb: NDArray | None, irb: NDArray | None, window: tuple[float, float, float, float]
+    xy: NDArray, rrb: NDArray | None, irb: NDArray | None, window: tuple[float, float, float, float]
 ) -> list[Any]:
+    """The window's edge and the curves (``xy`` the complex-root boundary's
+    points, ``rrb`` and ``irb`` two points of each line), clipped to it."""
     kp0, kp1, ki0, ki1 = window
     w, h = kp1 - kp0, ki1 - ki0
     box = shapely.box(kp0, ki0, kp1, ki1)
     lines = [box.boundary]
-    xy = np.column_stack([crb.kp, crb.ki])
     finite = np.all(np.isfinite(xy), axis=1)
     # Far points only matter through the direction of their segments; clamp
     # them so that GEOS sees moderate coordinates.
@@ -277,14 +278,26 @@ def _decompose(
     if plant.relative_degree == 0:
         irb = _line_through(1.0, 0.0, plant.den[0] / plant.num[0], window)
         curves.append(Curve("infinite", irb[:, 0], irb[:, 1], np.full(2, complex(np.inf))))
-    noded = shapely.union_all(_linework(crb, rrb, irb, window))
+    # GEOS works in the window's own units, the unit square, and the cells
+    # are mapped back: its noding lost every cell at gains of 1e104 or
+    # 1e-104 (the bounds came out those of a window; hostile finding).
+    origin = np.array([window[0], window[2]])
+    span = np.array([window[1] - window[0], window[3] - window[2]])
+
+    def unit(xy: NDArray | None) -> NDArray | None:
+        return None if xy is None else (xy - origin) / span
+
+    crb_xy = unit(np.column_stack([crb.kp, crb.ki]))
+    noded = shapely.union_all(_linework(crb_xy, unit(rrb), unit(irb), (0.0, 1.0, 0.0, 1.0)))
     faces = shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
     faces = faces[shapely.area(faces) > 0]
     if len(faces) == 0:
         return tuple(curves), shapely.Polygon()
-    reps = shapely.get_coordinates(shapely.point_on_surface(faces))
+    reps = shapely.get_coordinates(shapely.point_on_surface(faces)) * span + origin
     ok = contains(plant, reps[:, 0], reps[:, 1], sigma=sigma, zeta=zeta)
-    cells = shapely.union_all(faces[ok]) if ok.any() else shapely.Polygon()
+    if not ok.any():
+        return tuple(curves), shapely.Polygon()
+    cells = shapely.transform(shapely.union_all(faces[ok]), lambda xy: xy * span + origin)
     return tuple(curves), cells
 
 
