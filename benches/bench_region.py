@@ -34,6 +34,20 @@ def numpy_abscissa(plant: hinfpi.Plant, kp: np.ndarray, ki: np.ndarray, chunk: i
     return out
 
 
+def side_by_side(ours, theirs, repeat=5):
+    """Best times of two methods run by turns after a warm-up of each, so
+    that a slow spell of a shared machine falls on both: (t_ours, r_ours,
+    t_theirs, r_theirs)."""
+    r_ours, r_theirs = ours(), theirs()
+    t_ours, t_theirs = [], []
+    for _ in range(repeat):
+        for f, times in ((ours, t_ours), (theirs, t_theirs)):
+            t = time.perf_counter()
+            f()
+            times.append(time.perf_counter() - t)
+    return min(t_ours), r_ours, min(t_theirs), r_theirs
+
+
 def best_of(f, repeat=3):
     times = []
     for _ in range(repeat):

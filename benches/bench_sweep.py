@@ -6,9 +6,10 @@ frequencies, in the same run, and its memory on a 4000 x 4000 grid.
 (run from the repository root or benches/: it reuses bench_region's numpy baseline)
 
 numpy is timed on a band of rows of the grid (it is slow) and compared by throughput in
-(controller, frequency) pairs per second; both are the best of 3 runs (the machine is
-shared). The abscissa map is computed on demand and timed on its own. numpy's J is the
-grid maximum of |S| with no stability test and no refinement, which flatters it.
+(controller, frequency) pairs per second; both are the best of 5 runs taken by turns
+after a warm-up of each (the machine is shared and noisy: a slow spell falls on both).
+The abscissa map is computed on demand and timed on its own. numpy's J is the grid
+maximum of |S| with no stability test and no refinement, which flatters it.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from bench_region import best_of, numpy_abscissa
+from bench_region import numpy_abscissa, side_by_side
 
 import hinfpi
 
@@ -55,12 +56,14 @@ def bench(name, plant, sigma, n, nw, numpy_rows):
     kp0, kp1, ki0, ki1 = reg.window
     kp, ki = np.linspace(kp0, kp1, n), np.linspace(ki0, ki1, n)
     w = np.geomspace(1e-3, 3.0, nw)
-    t_sweep, s = best_of(lambda: hinfpi.sweep(plant, kp, ki, sigma=sigma, w=w))
+    rows = slice(n // 2 - numpy_rows // 2, n // 2 + numpy_rows // 2)
+    t_sweep, s, t_np, ref = side_by_side(
+        lambda: hinfpi.sweep(plant, kp, ki, sigma=sigma, w=w),
+        lambda: numpy_j(plant, kp, ki[rows], w),
+    )
     t = time.perf_counter()
     s.abscissa  # noqa: B018 -- computed on first use: timed on its own
     t_abs = time.perf_counter() - t
-    rows = slice(n // 2 - numpy_rows // 2, n // 2 + numpy_rows // 2)
-    t_np, ref = best_of(lambda: numpy_j(plant, kp, ki[rows], w))
     # The same maps from numpy: the abscissa (and so stability) by eigenvalues too.
     model = plant if not plant.has_delay else plant.approximate(hinfpi.Pade(8))
     gp, gi = np.meshgrid(kp, ki[rows])
