@@ -13,7 +13,9 @@ On the CSTR with the exact delay, over a 400 s horizon, reference and load steps
   runs taking only the settling time and the load peak (the comparison of
   earlier sessions).
 
-Ratios are controllers per second against controllers per second. Each
+Ratios are controllers per second against controllers per second; time_sweep
+and the seven-measure RK4 are timed by turns, the best of three after a
+warm-up of each (the machine is shared: a slow spell falls on both). Each
 method's measures are compared with a fine solve (time_sweep, 20000 steps)
 on a few controllers, so speed is not bought with accuracy (those settling
 within one of our steps of the horizon's end are left out: the runs end up to
@@ -36,6 +38,10 @@ import time
 
 import control
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from bench_region import side_by_side
 
 import hinfpi
 from hinfpi.timesweep import MEASURES, measure_pairs
@@ -228,24 +234,21 @@ def main() -> None:
     stable = hinfpi.contains(plant, gp, gi)
     sp, si = gp[stable], gi[stable]
 
-    hinfpi.time_sweep(plant, kp[:4], ki[:4], t=HORIZON)  # warm up
-    # A sweep takes a fraction of a second on a shared machine: the median of five.
-    times = []
-    for _ in range(5):
-        t = time.perf_counter()
-        ts = hinfpi.time_sweep(plant, kp, ki, t=HORIZON)
-        times.append(time.perf_counter() - t)
-    ours_rate = ts.stable.sum() / float(np.median(times))
+    # By turns, best of three after a warm-up of each: a slow spell of the
+    # shared machine falls on both.
+    t_ours, ts, t_numpy, rk = side_by_side(
+        lambda: hinfpi.time_sweep(plant, kp, ki, t=HORIZON),
+        lambda: numpy_rk4(plant, sp, si),
+        repeat=3,
+    )
+    ours_rate = ts.stable.sum() / t_ours
+    numpy_rate = len(sp) / t_numpy
 
     rng = np.random.default_rng(0)
     pick = rng.choice(len(sp), size=min(args.control, len(sp)), replace=False)
     t = time.perf_counter()
     ctrl = control_loop(plant, sp[pick], si[pick])
     control_rate = len(pick) / (time.perf_counter() - t)
-
-    t = time.perf_counter()
-    rk = numpy_rk4(plant, sp, si)
-    numpy_rate = len(sp) / (time.perf_counter() - t)
 
     t = time.perf_counter()
     rk_few = numpy_rk4_online(plant, sp, si)
