@@ -95,12 +95,19 @@ where
     out
 }
 
-/// Membership of each (kp, ki) in the D-region. Many pairs of a loop whose
-/// count is costly (a delay, a sector) are settled by the cells of the
-/// D-decomposition, row by row (`raster`).
-pub fn contains(plant: &Prepared, region: DRegion, kp: &[f64], ki: &[f64]) -> Result<Vec<bool>> {
+/// Membership of each (kp, ki) in the D-region, and how many root counts
+/// could not be certified in double precision (their points are outside).
+/// Many pairs of a loop whose count is costly (a delay, a sector) are
+/// settled by the cells of the D-decomposition, row by row (`raster`).
+pub fn contains(
+    plant: &Prepared,
+    region: DRegion,
+    kp: &[f64],
+    ki: &[f64],
+) -> Result<(Vec<bool>, usize)> {
     let m = Membership::new(plant, region)?;
-    raster::settle(plant, &m, kp, ki, |p, i, ws| m.contains(p, i, ws))
+    let inside = raster::settle(plant, &m, kp, ki, |p, i, ws| m.contains(p, i, ws))?;
+    Ok((inside, m.uncertified()))
 }
 
 /// Spectral abscissa max Re s of the closed loop at each (kp, ki): of the

@@ -129,18 +129,19 @@ impl CorePlant {
         ))
     }
 
-    /// Membership of each (kp[i], ki[i]) in the D-region (sigma, zeta).
+    /// Membership of each (kp[i], ki[i]) in the D-region (sigma, zeta), and
+    /// how many root counts could not be certified (their points are out).
     fn contains<'py>(
         &self,
         py: Python<'py>,
         region: Region,
         kp: Array<'py>,
         ki: Array<'py>,
-    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    ) -> PyResult<(Bound<'py, PyArray1<bool>>, usize)> {
         let (kp, ki) = gains(&kp, &ki)?;
         let region = DRegion::new(region.0, region.1)?;
-        let v = run(py, || crate::contains(&self.0, region, kp, ki))?;
-        Ok(PyArray1::from_vec(py, v))
+        let (v, uncertified) = run(py, || crate::contains(&self.0, region, kp, ki))?;
+        Ok((PyArray1::from_vec(py, v), uncertified))
     }
 
     /// The certified spectral abscissa at each (kp[i], ki[i]): of the PI

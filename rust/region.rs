@@ -82,6 +82,8 @@ pub struct Membership<'a> {
     finder: &'a RootFinder,
     /// The loop seen from z = s + sigma, for the Routh test.
     shifted: CharPoly,
+    /// Counts that could not be certified (each a verdict of "outside").
+    uncertified: AtomicUsize,
 }
 
 impl<'a> Membership<'a> {
@@ -98,11 +100,18 @@ impl<'a> Membership<'a> {
             region,
             shifted: plant.finder().charpoly().shifted(region.sigma),
             finder: plant.finder(),
+            uncertified: AtomicUsize::new(0),
         })
     }
 
     pub fn region(&self) -> DRegion {
         self.region
+    }
+
+    /// How many counts so far could not be certified in double precision
+    /// (a root within rounding of the edge): each was taken as "outside".
+    pub fn uncertified(&self) -> usize {
+        self.uncertified.load(Ordering::Relaxed)
     }
 
     pub fn finder(&self) -> &'a RootFinder {
@@ -118,7 +127,13 @@ impl<'a> Membership<'a> {
     /// True when every closed-loop root lies in the D-region.
     pub fn contains(&self, kp: f64, ki: f64, ws: &mut Workspace) -> bool {
         if self.finder.charpoly().delay > 0.0 {
-            return self.finder.left_of(kp, ki, -self.region.sigma, ws);
+            let verdict = self
+                .finder
+                .left_of_certified(kp, ki, -self.region.sigma, ws);
+            if verdict.is_none() {
+                self.uncertified.fetch_add(1, Ordering::Relaxed);
+            }
+            return verdict.unwrap_or(false);
         }
         if self.region.zeta.is_none() {
             self.shifted.coeffs_into(kp, ki, &mut ws.coeffs);

@@ -138,14 +138,27 @@ impl RootFinder {
     /// Re s = x; false when one lies on or right of it, or when that cannot
     /// be excluded in double precision.
     pub fn left_of(&self, kp: f64, ki: f64, x: f64, ws: &mut Workspace) -> bool {
+        self.left_of_certified(kp, ki, x, ws).unwrap_or(false)
+    }
+
+    /// `left_of`, None where the delay loop's count could not be certified
+    /// (a root within rounding of the line).
+    pub fn left_of_certified(&self, kp: f64, ki: f64, x: f64, ws: &mut Workspace) -> Option<bool> {
         match &self.counter {
             Some(c) => {
-                !c.real_root_right_of(kp, ki, x, &mut ws.walk)
-                    && c.count(kp, ki, x, &mut ws.walk) == Some(0)
+                if c.real_root_right_of(kp, ki, x, &mut ws.walk) {
+                    return Some(false);
+                }
+                c.count(kp, ki, x, &mut ws.walk).map(|n| n == 0)
             }
             None => {
                 self.cp.coeffs_into(kp, ki, &mut ws.coeffs);
-                rational_left_of(&ws.coeffs, x, &mut ws.shifted, &mut ws.buf)
+                Some(rational_left_of(
+                    &ws.coeffs,
+                    x,
+                    &mut ws.shifted,
+                    &mut ws.buf,
+                ))
             }
         }
     }

@@ -1,3 +1,5 @@
+import warnings
+
 import numpy as np
 import pytest
 import shapely
@@ -177,6 +179,28 @@ def test_extreme_gains_keep_the_published_range(k):
     assert y1 >= ki_max(kp)
     got = hinfpi.region(plant).contains(kp, np.array([0.02, 0.97, 1.03]) * ki_max(kp))
     np.testing.assert_array_equal(got, [True, True, False])
+
+
+def test_uncertified_counts_warn():
+    # A PI zero at the origin to rounding: the loop's slowest root is
+    # -ki G(0) / (1 + kp G(0)) to first order, -7.9e-17 for ki = 1e-16 on the
+    # CSTR, within rounding of the axis. Such a point is reported outside,
+    # and said to be uncertified; at ki = 1e-10 the root (-7.9e-11) is clear.
+    plant = hinfpi.examples.cstr()
+    g0 = plant.num[-1] / plant.den[-1]
+    for ki in (1e-10, 1e-16):
+        root = -ki * g0 / (1 + 0.5 * g0)
+        assert hinfpi.abscissa(plant, 0.5, ki) == pytest.approx(root, rel=1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", hinfpi.errors.UncertifiedWarning)
+        assert hinfpi.contains(plant, 0.5, 1e-10)
+    with pytest.warns(hinfpi.errors.UncertifiedWarning, match="could not be certified"):
+        assert not hinfpi.contains(plant, 0.5, 1e-16)
+    # The same on an array judged by the cells (>= 4096 points).
+    kp, ki = np.meshgrid(np.linspace(0.2, 1.5, 80), np.r_[1e-16, np.linspace(0.005, 0.05, 79)])
+    with pytest.warns(hinfpi.errors.UncertifiedWarning):
+        inside = hinfpi.contains(plant, kp, ki)
+    assert not inside[0].any() and inside[1:].any()
 
 
 def test_sigma_beyond_max_decay_gives_empty_region():

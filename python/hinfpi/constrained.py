@@ -22,7 +22,7 @@ from .criterion import sensitivity_peak
 from .errors import SpecificationError
 from .family import Family, members
 from .plant import Plant
-from .region import contains
+from .region import contains_quietly
 from .responses import StepResponse, default_horizon, measured, simulated
 from .sweep import grid_j, local_minima
 from .timesweep import measure_pairs
@@ -187,7 +187,7 @@ def _verified(plant: Plant | Family, spec: Spec, kp: float, ki: float) -> dict[s
     """The point's own simulation (:func:`hinfpi.step_response`) and region
     test, of every member; None if one misses. The worst settling time and
     overshoot over the members."""
-    if not contains(plant, kp, ki, sigma=spec.sigma, zeta=spec.zeta):
+    if not contains_quietly(plant, kp, ki, sigma=spec.sigma, zeta=spec.zeta):
         return None
     worst = {"settling_time": -math.inf, "overshoot": -math.inf}
     for p in members(plant):

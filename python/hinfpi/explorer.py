@@ -48,7 +48,7 @@ from .margins import loop_response, margins
 from .optimize import MAX_GRID, iso_curves
 from .plant import Plant
 from .plots import label_plane, mark_best
-from .region import contains, region
+from .region import contains_quietly, region
 from .responses import step_response
 from .roots import abscissa, max_decay
 from .specification import specification
@@ -532,7 +532,7 @@ class Explorer:
         if not curves or self.sigma == 0:
             return list(curves)
         pts = np.concatenate(curves)
-        ok = contains(self.plant, pts[:, 0], pts[:, 1], sigma=self.sigma, zeta=self.zeta)
+        ok = contains_quietly(self.plant, pts[:, 0], pts[:, 1], sigma=self.sigma, zeta=self.zeta)
         out = []
         splits = np.cumsum([len(c) for c in curves])[:-1]
         for c, inside in zip(curves, np.split(ok, splits), strict=True):

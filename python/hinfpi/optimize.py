@@ -19,7 +19,7 @@ from .criterion import frequency_grid, sensitivity_peak
 from .errors import ArgumentError, SamplingWarning, UncertifiedWarning
 from .family import Family, members
 from .plant import Plant, plant_frequencies
-from .region import contains, region
+from .region import contains_quietly, region
 from .responses import worst_reference
 from .roots import abscissa
 from .specification import joint_specification, specification
@@ -264,7 +264,7 @@ def _region_optimum(
 
     def j_of(u: NDArray[np.float64]) -> float:
         kp, ki = x0 + u[0] * span[0], y0 + u[1] * span[1]
-        if not contains(plant, kp, ki, sigma=sig, zeta=zeta):
+        if not contains_quietly(plant, kp, ki, sigma=sig, zeta=zeta):
             return math.inf
         return float(sensitivity_peak(plant, kp, ki, w1=w1, w=w)[0])
 
@@ -372,7 +372,7 @@ def _minimax_polish(
         options={"ftol": 1e-14, "maxiter": 200},
     )
     p, i = res.x[0] * scale[0], res.x[1] * scale[1]
-    if not res.success or not contains(plant, p, i, sigma=sig, zeta=zeta):
+    if not res.success or not contains_quietly(plant, p, i, sigma=sig, zeta=zeta):
         return None
     return float(p), float(i), float(sensitivity_peak(plant, p, i, w1=w1, w=w)[0])
 
@@ -435,7 +435,7 @@ def max_ki(
     kis = np.linspace(max(y0, 0.0), y1, grid)
 
     def feasible(kp: float, ki: NDArray) -> NDArray[np.bool_]:
-        ok = contains(plant, kp, ki, sigma=sigma, zeta=zeta)
+        ok = contains_quietly(plant, kp, ki, sigma=sigma, zeta=zeta)
         j = np.full(np.shape(ki), np.inf)
         if ok.any():
             j[ok] = sensitivity_peak(plant, kp, np.asarray(ki)[ok], w=w)[0]
@@ -523,7 +523,7 @@ def iso_curves(plant: Plant, sw: Sweep, m: float) -> list[NDArray[np.float64]]:
     # there), J does not reach m on the segment, or reaches it outside the
     # region: drop those points and split the curve at them.
     on = np.abs(j - m) <= 1e-8 * m
-    on[on] = contains(plant, pts[on, 0], pts[on, 1], sigma=sw.sigma, zeta=sw.zeta)
+    on[on] = contains_quietly(plant, pts[on, 0], pts[on, 1], sigma=sw.sigma, zeta=sw.zeta)
     out = []
     splits = np.cumsum([len(ln) for ln in lines])[:-1]
     for p, ok in zip(np.split(pts, splits), np.split(on, splits), strict=True):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -21,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import gain_pair, interval
 from ._json import dumps
 from .checks import check_plant, check_spec
-from .errors import ArgumentError
+from .errors import ArgumentError, UncertifiedWarning
 from .family import Family
 from .plant import Plant
 
@@ -161,14 +162,54 @@ def contains(
     Rational loops: Routh–Hurwitz on the shifted polynomial (exact sign
     logic). Exact delay: the certified rightmost root of the quasi-polynomial.
     For a :class:`~hinfpi.Family`, true where it is for every member.
+
+    Warns
+    -----
+    UncertifiedWarning
+        Where a delay loop's root count cannot be certified in double
+        precision (a root within rounding of ``Re s = -sigma``, as for a
+        ki of about 1e-16 of the region's span): such points are reported
+        outside.
     """
+    out, uncertified = _membership(plant, kp, ki, sigma, zeta)
+    if uncertified:
+        warnings.warn(
+            UncertifiedWarning(
+                f"{uncertified} root count(s) could not be certified in double precision (a "
+                f"closed-loop root within rounding of Re s = {-sigma:g}): those points are "
+                "reported outside the region"
+            ),
+            stacklevel=2,
+        )
+    return out
+
+
+def contains_quietly(
+    plant: Plant | Family,
+    kp: ArrayLike,
+    ki: ArrayLike,
+    *,
+    sigma: float = 0.0,
+    zeta: float | None = None,
+) -> NDArray[np.bool_]:
+    """:func:`contains` without its warning, for searches that probe the
+    region's edge and verify what they find: an uncertified count is
+    outside, as there."""
+    return _membership(plant, kp, ki, sigma, zeta)[0]
+
+
+def _membership(
+    plant: Plant | Family, kp: ArrayLike, ki: ArrayLike, sigma: float, zeta: float | None
+) -> tuple[NDArray[np.bool_], int]:
+    """The mask, and how many root counts could not be certified."""
     if isinstance(plant, Family):
-        return np.logical_and.reduce([contains(p, kp, ki, sigma=sigma, zeta=zeta) for p in plant])
+        parts = [_membership(p, kp, ki, sigma, zeta) for p in plant]
+        return np.logical_and.reduce([m for m, _ in parts]), sum(n for _, n in parts)
     plant = check_plant(plant)
     sigma, zeta = check_spec(sigma, zeta)
     p, i, shape = gain_pair(kp, ki)
-    out = plant._core.contains((sigma, zeta), p, i)
-    return out.reshape(shape)
+    out, uncertified = plant._core.contains((sigma, zeta), p, i)
+    return out.reshape(shape), uncertified
 
 
 def _edge_points(kind: str, value: float, t: NDArray[np.float64]) -> NDArray[np.complex128]:
@@ -294,7 +335,7 @@ def _decompose(
     if len(faces) == 0:
         return tuple(curves), shapely.Polygon()
     reps = shapely.get_coordinates(shapely.point_on_surface(faces)) * span + origin
-    ok = contains(plant, reps[:, 0], reps[:, 1], sigma=sigma, zeta=zeta)
+    ok = contains_quietly(plant, reps[:, 0], reps[:, 1], sigma=sigma, zeta=zeta)
     if not ok.any():
         return tuple(curves), shapely.Polygon()
     cells = shapely.transform(shapely.union_all(faces[ok]), lambda xy: xy * span + origin)
@@ -443,7 +484,7 @@ def region(
         # window: zoom in on that controller while it is admissible.
         x, y = reach.kp, reach.ki
         w, h = window[1] - window[0], window[3] - window[2]
-        if contains(plant, x, y, sigma=sigma, zeta=zeta):
+        if contains_quietly(plant, x, y, sigma=sigma, zeta=zeta):
             for _ in range(6):
                 w, h = w / 8, h / 8
                 window = (x - w / 2, x + w / 2, y - h / 2, y + h / 2)

@@ -284,7 +284,7 @@ def sweep(
 
     def objective(p: float, i: float) -> float:
         pair = (np.array([p]), np.array([i]))
-        if not all(c.contains((sigma, zeta), *pair)[0] for c in cores):
+        if not all(c.contains((sigma, zeta), *pair)[0][0] for c in cores):
             return math.inf
         return max(
             float(c.sensitivity_peak((g, w1), *pair, False)[0][0])

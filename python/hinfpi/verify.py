@@ -25,7 +25,7 @@ from .criterion import sensitivity_peak
 from .errors import ArgumentTypeError
 from .family import Family
 from .margins import margins
-from .region import contains
+from .region import contains_quietly
 from .responses import step_response
 from .roots import abscissa
 
@@ -172,7 +172,7 @@ def _delay_intervals(family: Family, kp: float, ki: float) -> tuple[DelayInterva
         if not hi > lo:
             continue
         first = family[idx[int(np.argmin(delays))]]
-        if not bool(contains(first, kp, ki)):
+        if not bool(contains_quietly(first, kp, ki)):
             dm, ok, at = 0.0, False, lo
         else:
             dm = margins(first, kp, ki).delay_margin
@@ -231,7 +231,7 @@ def verify(
         edge = -sigma + EDGE * max(sigma, 1e-3)
         inside = [bool(abscissa(p, kp, ki) <= edge) for p in fine]
     else:
-        inside = [bool(contains(p, kp, ki, sigma=sigma, zeta=zeta)) for p in fine]
+        inside = [bool(contains_quietly(p, kp, ki, sigma=sigma, zeta=zeta)) for p in fine]
     return Verification(
         kp=kp,
         ki=ki,
