@@ -28,6 +28,12 @@ pub struct FrequencyData {
     pub(crate) d2g: Vec<C>,
     /// Beside a delay, the bounds that find a map cell's rival dips.
     pub(crate) screen: Option<Screen>,
+    /// A power of two near the largest |G| where that leaves 1e±100
+    /// (else 1): the row form's |G|² is taken of G/scale, and its kp as
+    /// kp·scale, so that it stays in doubles (at gains of 1e155 |G|²
+    /// overflowed and J came out 1.07 for 56, hostile finding). Exact: the
+    /// same bits wherever no scaling is needed.
+    gain_scale: f64,
 }
 
 impl FrequencyData {
@@ -40,8 +46,18 @@ impl FrequencyData {
             d2g.push(d2gw);
             delay_term.push(e);
         }
+        let most = g
+            .iter()
+            .map(|g| g.re.abs().max(g.im.abs()))
+            .fold(0.0, f64::max);
+        let gain_scale = if most.is_finite() && !(1e-100..=1e100).contains(&most) && most > 0.0 {
+            2f64.powi(most.log2().floor() as i32)
+        } else {
+            1.0
+        };
         FrequencyData {
             screen: Screen::new(plant.delay(), w, &g, &dg, &d2g),
+            gain_scale,
             w: w.to_vec(),
             // G/(jω) = (Im G - j Re G)/ω
             re_i: g.iter().zip(w).map(|(g, w)| g.im / w).collect(),
@@ -139,6 +155,8 @@ impl Controllers for Pairs<'_> {
 /// of a, b and c that bound the block's values (`Block`).
 pub struct RowCoeffs {
     ki: f64,
+    /// For G/scale and kp·scale (`FrequencyData::gain_scale`).
+    scale: f64,
     abc: Vec<[f64; 3]>,
     blocks: Vec<Block>,
 }
@@ -176,10 +194,11 @@ impl Block {
 
 impl RowCoeffs {
     pub fn new(fd: &FrequencyData, ki: f64) -> Self {
+        let scale = fd.gain_scale;
         let abc: Vec<[f64; 3]> = (0..fd.len())
             .map(|k| {
                 let (ur, ui) = (1.0 + ki * fd.re_i[k], ki * fd.im_i[k]);
-                let g = fd.g[k];
+                let g = fd.g[k] / scale;
                 [
                     g.re * g.re + g.im * g.im,
                     2.0 * (ur * g.re + ui * g.im),
@@ -205,7 +224,12 @@ impl RowCoeffs {
                 blk
             })
             .collect();
-        RowCoeffs { ki, abc, blocks }
+        RowCoeffs {
+            ki,
+            scale,
+            abc,
+            blocks,
+        }
     }
 }
 
@@ -227,11 +251,11 @@ impl Controllers for Row<'_> {
     }
     #[inline(always)]
     fn param(&self, i: usize) -> f64 {
-        self.kp[i]
+        self.kp[i] * self.coeffs.scale
     }
     #[inline(always)]
-    fn gains(&self, kp: f64) -> (f64, f64) {
-        (kp.abs(), self.coeffs.ki.abs())
+    fn gains(&self, x: f64) -> (f64, f64) {
+        (x.abs() / self.coeffs.scale, self.coeffs.ki.abs())
     }
     #[inline(always)]
     fn value<const FMA: bool>([a, b, c]: [f64; 3], x: f64) -> f64 {

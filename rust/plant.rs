@@ -75,7 +75,7 @@ impl Plant {
 
     /// G(s), with the exact delay.
     pub fn eval(&self, s: C) -> C {
-        poly::eval(&self.num, s) / poly::eval(&self.den, s) * (-self.delay * s).exp()
+        poly::ratio(poly::eval(&self.num, s), poly::eval(&self.den, s)) * (-self.delay * s).exp()
     }
 
     /// The delay-free plant with exp(-delay·s) replaced by `model`.

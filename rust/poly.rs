@@ -75,6 +75,28 @@ pub fn recip(z: C) -> C {
     C::new(z.re * r, -z.im * r)
 }
 
+/// a/b, with both scaled by a power of two near b's larger part where a
+/// or b is beyond 1e±150: num-complex's quotient multiplies their parts
+/// and squares b's, which leaves doubles past 1e±154 (G(j·1e160) of
+/// 1/(s + 1) came out 0, of 1e299/(s + 1) NaN at 1e11; hostile finding).
+/// A power of two scales exactly: the bits are those of a/b wherever
+/// that one holds.
+#[inline]
+pub fn ratio(a: C, b: C) -> C {
+    let m = b.re.abs().max(b.im.abs());
+    let ma = a.re.abs().max(a.im.abs());
+    let plain = |x: f64| x == 0.0 || (1e-150..=1e150).contains(&x);
+    if (plain(m) && plain(ma)) || !m.is_finite() {
+        return a / b;
+    }
+    // 2^floor(log2 m) from m's exponent bits (0 for a subnormal m).
+    let p = f64::from_bits(m.to_bits() & 0x7ff0_0000_0000_0000);
+    if p == 0.0 {
+        return a / b;
+    }
+    (a / p) / (b / p)
+}
+
 /// Product of two polynomials.
 pub fn mul(a: &[f64], b: &[f64]) -> Vec<f64> {
     if a.is_empty() || b.is_empty() {

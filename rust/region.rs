@@ -187,11 +187,11 @@ impl Edge {
 /// kp s + ki = -s/G(s), solved as a real 2×2 system.
 #[inline]
 pub fn crb_point(plant: &Plant, s: C) -> (f64, f64) {
-    // Both sides scaled by num's larger part: |num|² leaves doubles for
-    // gains beyond 1e±154 (no boundary was found at 1e±200, hostile finding).
-    let num = poly::eval(plant.num(), s);
-    let m = num.re.abs().max(num.im.abs());
-    let x = -s * poly::eval(plant.den(), s) * (plant.delay() * s).exp() / m / (num / m);
+    // (A quotient that stays in doubles at gains of 1e±200: hostile finding.)
+    let x = poly::ratio(
+        -s * poly::eval(plant.den(), s) * (plant.delay() * s).exp(),
+        poly::eval(plant.num(), s),
+    );
     let kp = x.im / s.im;
     (kp, x.re - kp * s.re)
 }

@@ -224,6 +224,15 @@ def test_a_grid_beyond_the_machines_memory_is_refused(run):
         run(P, [0.2], huge)
 
 
+@pytest.mark.parametrize("run", [hinfpi.contains, hinfpi.abscissa], ids=["contains", "abscissa"])
+def test_pairs_beyond_the_machines_memory_are_refused(run):
+    # Broadcast views of 40000 x 40000 were expanded to 24 GB and the
+    # process was killed (hostile finding): sized before any copy.
+    big = np.broadcast_to(np.float64(0.5), (40_000, 40_000))
+    with pytest.raises(ArgumentError, match=r"^kp, ki: 1600000000 pairs need about .* GB"):
+        run(P, big, 0.02)
+
+
 def test_bool_gain_arrays_are_refused_as_bool_gains_are():
     with pytest.raises(ArgumentTypeError, match="^kp: must hold real numbers, got dtype bool"):
         hinfpi.contains(P, [True, False], [0.01, 0.02])

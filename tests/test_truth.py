@@ -253,6 +253,26 @@ def test_huge_gains_agree_between_sweep_contains_and_abscissa():
     assert np.all(np.isinf(sw.J))
 
 
+@pytest.mark.parametrize("k", [1e-250, 1e-170, 1e-161, 1e155, 1e200, 1e299])
+def test_extreme_gains_keep_j_and_g(k):
+    # J(kp, ki) of k·G is J(k·kp, k·ki) of G: checked against a dense grid of
+    # |S| of the unscaled loop. The sweep's row form squares |G|, which left
+    # doubles at 1e155 and 1e-161 (J 1.07 for 56, hostile finding); G itself
+    # came out NaN (1e299/(s+1) at 1e11 rad/s: a hang) or 0 (1/(s+1) at
+    # 1e160 rad/s), where the complex quotient squared the denominator.
+    w = np.geomspace(1e-4, 1e3, 200_001)
+    g = np.exp(-1j * w) / (1j * w + 1.0)
+    kp, ki = np.array([0.5, 1.0, 1.5]), np.array([0.2, 0.4])
+    want = [[np.max(1 / np.abs(1 + (p + i / (1j * w)) * g)) for p in kp] for i in ki]
+    sw = hinfpi.sweep(Plant([k], [1.0, 1.0], 1.0), kp / k, ki / k)
+    np.testing.assert_allclose(sw.J, want, rtol=1e-7)
+    for x in (1e11, 1e160):
+        got = complex(Plant([k], [1.0, 1.0], 0.0).freqresp([x])[0])
+        exact = k / (1j * x + 1.0) if abs(k / x) < 1e300 else None
+        if exact is not None and np.isfinite(exact):
+            assert got == pytest.approx(exact, rel=1e-12)
+
+
 def test_p_controller_is_not_the_pi_boundary():
     # ki = 0: den + kp·num·e^{-τs}. For e^{-s}/s it is stable for 0 < kp < π/2, where
     # Ms = max |1 + kp e^{-jω}/(jω)|^{-1}, evaluated here on a dense grid.

@@ -4,6 +4,7 @@ contiguous float64 arrays out, with errors that name the argument."""
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -31,8 +32,36 @@ def finite_array(value: Any, name: str) -> NDArray[np.float64]:
     return arr
 
 
+#: Bytes per (kp, ki) pair that a call on many pairs holds at its peak:
+#: both gains as contiguous float64 and the core's sorting of them into rows.
+PAIR_BYTES = 48
+
+
+def machine_memory() -> float:
+    """The machine's physical memory in bytes (8 GiB where it cannot be read)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return 8.0 * 2**30
+
+
 def gain_pair(kp: Any, ki: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, ...]]:
-    """Broadcast kp and ki; return them flat and contiguous, and the shape."""
+    """Broadcast kp and ki; return them flat and contiguous, and the shape.
+    Refused before any copy when the pairs would take more than half the
+    machine's memory (40000 x 40000 broadcast views were expanded to 24 GB
+    and the process was killed, hostile finding)."""
+    try:
+        shape = np.broadcast_shapes(np.shape(kp), np.shape(ki))
+    except Exception:  # the checks below say what is wrong
+        shape = None
+    if shape is not None:
+        n = math.prod(shape)
+        need, have = float(n) * PAIR_BYTES, machine_memory()
+        if need > have / 2:
+            raise ArgumentError(
+                f"kp, ki: {n} pairs need about {need / 1e9:.3g} GB, more than half this "
+                f"machine's memory ({have / 1e9:.3g} GB); pass them in parts"
+            )
     p, i = finite_array(kp, "kp"), finite_array(ki, "ki")
     try:
         p, i = np.broadcast_arrays(p, i)

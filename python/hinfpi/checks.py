@@ -4,14 +4,13 @@ D-region (sigma, zeta) and the band of J, each error naming its argument."""
 from __future__ import annotations
 
 import math
-import os
 from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import finite_array, real_number
+from ._arrays import finite_array, machine_memory, real_number
 from .errors import ArgumentError, ArgumentTypeError
 from .plant import Plant, plant_frequencies
 
@@ -49,14 +48,6 @@ def _axis(values: ArrayLike, name: str, minimum: int) -> NDArray[np.float64]:
     return a
 
 
-def _memory() -> float:
-    """The machine's physical memory in bytes (8 GiB where it cannot be read)."""
-    try:
-        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (AttributeError, ValueError, OSError):
-        return 8.0 * 2**30
-
-
 def check_grid(
     kp: ArrayLike, ki: ArrayLike, *, minimum: int, bytes_per_pair: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -68,7 +59,7 @@ def check_grid(
     # Sized before the axes are copied and checked: a 1e9-long axis alone
     # took 16 GB there (hostile finding).
     n_kp, n_ki = np.size(kp), np.size(ki)
-    need, have = float(n_kp) * n_ki * bytes_per_pair, _memory()
+    need, have = float(n_kp) * n_ki * bytes_per_pair, machine_memory()
     if need > have / 2:
         raise ArgumentError(
             f"kp, ki: a {n_kp} x {n_ki} grid needs about {need / 1e9:.3g} GB for its "
