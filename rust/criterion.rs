@@ -572,9 +572,11 @@ pub(crate) fn plant_derivatives(plant: &Plant, w: f64) -> (C, C, C, C) {
     let (n, n1, n2) = poly::eval_with_derivatives2(plant.num(), s);
     let (d, d1, d2) = poly::eval_with_derivatives2(plant.den(), s);
     let e = (-tau * s).exp();
-    let r = n / d;
-    let r1 = (n1 - r * d1) / d;
-    let r2 = (n2 - r1 * d1 * 2.0 - r * d2) / d;
+    // (Quotients that stay in doubles at gains of 1e300 and frequencies of
+    // 1e9: `poly::ratio`; J was 1.22 for 1.56 there, hostile finding.)
+    let r = poly::ratio(n, d);
+    let r1 = poly::ratio(n1 - r * d1, d);
+    let r2 = poly::ratio(n2 - r1 * d1 * 2.0 - r * d2, d);
     let g1 = (r1 - r * tau) * e;
     let g2 = (r2 - r1 * (2.0 * tau) + r * (tau * tau)) * e;
     (r * e, C::new(0.0, 1.0) * g1, -g2, e)

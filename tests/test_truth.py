@@ -253,7 +253,7 @@ def test_huge_gains_agree_between_sweep_contains_and_abscissa():
     assert np.all(np.isinf(sw.J))
 
 
-@pytest.mark.parametrize("k", [1e-250, 1e-170, 1e-161, 1e155, 1e200, 1e299])
+@pytest.mark.parametrize("k", [1e-250, 1e-170, 1e-161, 1e155, 1e200, 1e299, 1e300])
 def test_extreme_gains_keep_j_and_g(k):
     # J(kp, ki) of k·G is J(k·kp, k·ki) of G: checked against a dense grid of
     # |S| of the unscaled loop. The sweep's row form squares |G|, which left
@@ -265,6 +265,14 @@ def test_extreme_gains_keep_j_and_g(k):
     kp, ki = np.array([0.5, 1.0, 1.5]), np.array([0.2, 0.4])
     want = [[np.max(1 / np.abs(1 + (p + i / (1j * w)) * g)) for p in kp] for i in ki]
     sw = hinfpi.sweep(Plant([k], [1.0, 1.0], 1.0), kp / k, ki / k)
+    np.testing.assert_allclose(sw.J, want, rtol=1e-7)
+    # Without the delay the default grid reaches 1e9 rad/s, where G' of
+    # 1e300/(s + 1) left doubles (J 1.22 for 1.56).
+    # (|S| tends to 1 as w grows: the sup over an unbounded band is at least 1.)
+    g = 1.0 / (1j * w + 1.0)
+    kp, ki = np.array([0.05, 0.26]), np.array([1.386, 1.5])
+    want = [[max(1.0, np.max(1 / np.abs(1 + (p + i / (1j * w)) * g))) for p in kp] for i in ki]
+    sw = hinfpi.sweep(Plant([k], [1.0, 1.0], 0.0), kp / k, ki / k)
     np.testing.assert_allclose(sw.J, want, rtol=1e-7)
     for x in (1e11, 1e160):
         got = complex(Plant([k], [1.0, 1.0], 0.0).freqresp([x])[0])
