@@ -50,10 +50,10 @@ impl FrequencyData {
             .iter()
             .map(|g| g.re.abs().max(g.im.abs()))
             .fold(0.0, f64::max);
-        let gain_scale = if most.is_finite() && !(1e-100..=1e100).contains(&most) && most > 0.0 {
-            2f64.powi(most.log2().floor() as i32)
-        } else {
-            1.0
+        let scaled = most.is_finite() && most > 0.0 && !(1e-100..=1e100).contains(&most);
+        let gain_scale = match poly::binade(most) {
+            p if scaled && p > 0.0 => p,
+            _ => 1.0,
         };
         FrequencyData {
             screen: Screen::new(plant.delay(), w, &g, &dg, &d2g),

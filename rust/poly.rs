@@ -89,12 +89,18 @@ pub fn ratio(a: C, b: C) -> C {
     if (plain(m) && plain(ma)) || !m.is_finite() {
         return a / b;
     }
-    // 2^floor(log2 m) from m's exponent bits (0 for a subnormal m).
-    let p = f64::from_bits(m.to_bits() & 0x7ff0_0000_0000_0000);
+    let p = binade(m);
     if p == 0.0 {
         return a / b;
     }
     (a / p) / (b / p)
+}
+
+/// 2^floor(log2 x) for a normal x > 0, from its exponent bits (0 for a
+/// subnormal x): a factor that scales exactly.
+#[inline]
+pub fn binade(x: f64) -> f64 {
+    f64::from_bits(x.to_bits() & 0x7ff0_0000_0000_0000)
 }
 
 /// Product of two polynomials.

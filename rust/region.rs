@@ -399,9 +399,12 @@ pub fn sample_crb(
             .collect();
         (points, parts)
     });
+    let total = parts
+        .as_ref()
+        .map(|p| 1 + p.iter().map(Vec::len).sum::<usize>());
     let out = match parts {
-        Some(parts) if 1 + parts.iter().map(Vec::len).sum::<usize>() < max_points => {
-            let mut out = Vec::with_capacity(1 + parts.iter().map(Vec::len).sum::<usize>());
+        Some(parts) if total.is_some_and(|t| t < max_points) => {
+            let mut out = Vec::with_capacity(total.unwrap_or(1));
             out.push(points[0]);
             parts.into_iter().for_each(|p| out.extend(p));
             out

@@ -45,6 +45,19 @@ def machine_memory() -> float:
         return 8.0 * 2**30
 
 
+def check_memory(need: float, what: str, advice: str, purpose: str = "") -> None:
+    """Refuse work on kp, ki that needs more than half the machine's memory
+    (``need`` bytes): past that an allocation fails or the process is
+    killed. The message reads "kp, ki: <what> about <n> GB<purpose>, more
+    than half this machine's memory (...); <advice>"."""
+    have = machine_memory()
+    if need > have / 2:
+        raise ArgumentError(
+            f"kp, ki: {what} about {need / 1e9:.3g} GB{purpose}, more than half this "
+            f"machine's memory ({have / 1e9:.3g} GB); {advice}"
+        )
+
+
 def gain_pair(kp: Any, ki: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, ...]]:
     """Broadcast kp and ki; return them flat and contiguous, and the shape.
     Refused before any copy when the pairs would take more than half the
@@ -56,12 +69,7 @@ def gain_pair(kp: Any, ki: Any) -> tuple[NDArray[np.float64], NDArray[np.float64
         shape = None
     if shape is not None:
         n = math.prod(shape)
-        need, have = float(n) * PAIR_BYTES, machine_memory()
-        if need > have / 2:
-            raise ArgumentError(
-                f"kp, ki: {n} pairs need about {need / 1e9:.3g} GB, more than half this "
-                f"machine's memory ({have / 1e9:.3g} GB); pass them in parts"
-            )
+        check_memory(float(n) * PAIR_BYTES, f"{n} pairs need", "pass them in parts")
     p, i = finite_array(kp, "kp"), finite_array(ki, "ki")
     try:
         p, i = np.broadcast_arrays(p, i)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import finite_array, machine_memory, real_number
+from ._arrays import check_memory, finite_array, real_number
 from .errors import ArgumentError, ArgumentTypeError
 from .plant import Plant, plant_frequencies
 
@@ -59,13 +59,8 @@ def check_grid(
     # Sized before the axes are copied and checked: a 1e9-long axis alone
     # took 16 GB there (hostile finding).
     n_kp, n_ki = np.size(kp), np.size(ki)
-    need, have = float(n_kp) * n_ki * bytes_per_pair, machine_memory()
-    if need > have / 2:
-        raise ArgumentError(
-            f"kp, ki: a {n_kp} x {n_ki} grid needs about {need / 1e9:.3g} GB for its "
-            f"maps, more than half this machine's memory ({have / 1e9:.3g} GB); "
-            "sweep it in tiles"
-        )
+    need = float(n_kp) * n_ki * bytes_per_pair
+    check_memory(need, f"a {n_kp} x {n_ki} grid needs", "sweep it in tiles", " for its maps")
     return _axis(kp, "kp", minimum), _axis(ki, "ki", minimum)
 
 
