@@ -33,7 +33,10 @@ use roots::Workspace;
 
 /// Below this many points the work runs on the calling thread.
 pub const PARALLEL_THRESHOLD: usize = 4096;
-const CHUNK: usize = 1024;
+/// Points per task of `map_each`: small enough that two threads share a
+/// 10 000-point map evenly (the CSTR time_sweep's roots took about 6 ms
+/// on two threads at 1024, 5 ms at 256).
+const CHUNK: usize = 256;
 
 /// `f(min_len)`, a parallel loop over `items` split into rayon tasks of at
 /// least `min_len` pieces: in the core's fork-safe pool above the threshold

@@ -355,69 +355,99 @@ impl Seg {
         let [p0, m0, a0, a1, m1, p1] = self.basis();
         p0.abs().max(p1.abs()) + 0.2 * (m0.abs() + m1.abs()) + 0.0175 * (a0.abs() + a1.abs())
     }
+}
 
-    /// Whether the quintic is monotone with nonzero ends: its Bézier
-    /// control points rise (or fall) throughout, so it crosses once.
-    #[inline(always)]
-    fn crosses_once(&self) -> bool {
-        let [p0, m0, a0, a1, m1, p1] = self.basis();
-        let steps = [
-            m0,
-            m0 + 0.25 * a0,
-            5.0 * (p1 - p0) - 2.0 * (m0 + m1) + 0.25 * (a1 - a0),
-            m1 - 0.25 * a1,
-            m1,
-        ];
-        let monotone = steps.iter().all(|&d| d >= 0.0) || steps.iter().all(|&d| d <= 0.0);
-        monotone && p0 != 0.0 && p1 != 0.0
+/// K steps of a signal less its final value, lane by lane, for
+/// `abs_integrals`: the ends' values, slopes and curvatures, as a `Seg`
+/// holds them; all of one step h.
+#[derive(Debug, Clone, Copy)]
+struct Steps<const K: usize> {
+    h: f64,
+    y0: [f64; K],
+    d0: [f64; K],
+    e0: [f64; K],
+    y1: [f64; K],
+    d1: [f64; K],
+    e1: [f64; K],
+}
+
+impl<const K: usize> Steps<K> {
+    fn new(h: f64) -> Self {
+        let z = [0.0; K];
+        Steps {
+            h,
+            y0: z,
+            d0: z,
+            e0: z,
+            y1: z,
+            d1: z,
+            e1: z,
+        }
     }
 }
 
-/// ∫|y| over the first `count` of K steps, exact for their quintics: the
-/// closed form without a sign change at the ends, else the antiderivative
+/// ∫|y| over the first `count` of K steps that may change sign (their ends
+/// do not have one sign), exact for their quintics: the antiderivative
 /// between the sign changes. A cut off by δ moves the integral by about
 /// |y'|δ², so the cuts need only CUT_WIDTH. The steps that cross once
-/// (most) find their cuts together (`newton_many`).
+/// (most) find their cuts together (`newton_many`). Lane by lane, with
+/// the operations of `Seg::basis` and `Seg::quintic`
+/// in their order: the loops over the lanes vectorise.
 #[inline(always)]
-fn abs_integrals<const K: usize>(segs: [Seg; K], count: usize) -> [f64; K] {
-    // The coefficients lane by lane, and which steps cross once.
-    let mut c = [[0.0; K]; 6];
-    let mut once = [false; K];
-    for k in 0..count {
-        let s = &segs[k];
-        let q = s.quintic();
-        for (row, v) in c.iter_mut().zip(q.0) {
-            row[k] = v;
-        }
-        once[k] = s.y0 * s.y1 <= 0.0 && s.crosses_once();
-    }
-    let (f_lo, f_hi) = (segs.map(|s| s.y0), segs.map(|s| s.y1));
-    let cut = newton_many(&c, ([0.0; K], f_lo), ([1.0; K], f_hi), once);
-    let mut out = [0.0; K];
-    for k in 0..count {
-        let s = &segs[k];
-        if s.y0 * s.y1 > 0.0 {
-            out[k] = (s.h * integral(s.basis())).abs();
-            continue;
-        }
+fn abs_integrals<const K: usize>(s: &Steps<K>, count: usize) -> [f64; K] {
+    let (h, h2) = (s.h, s.h * s.h);
+    let lanes = |f: &dyn Fn(usize) -> f64| -> [f64; K] { std::array::from_fn(f) };
+    // The Hermite basis's coefficients (`Seg::basis`).
+    let (p0, p1) = (s.y0, s.y1);
+    let m0 = lanes(&|k| h * s.d0[k]);
+    let a0 = lanes(&|k| h2 * s.e0[k]);
+    let a1 = lanes(&|k| h2 * s.e1[k]);
+    let m1 = lanes(&|k| h * s.d1[k]);
+    // The monomial coefficients (`Seg::quintic`).
+    let term = |j: usize| {
+        lanes(&|k| {
+            let row = |q: usize| QUINTIC[q][j];
+            p0[k] * row(0)
+                + m0[k] * row(1)
+                + a0[k] * row(2)
+                + a1[k] * row(3)
+                + m1[k] * row(4)
+                + p1[k] * row(5)
+        })
+    };
+    let c = [p0, m0, lanes(&|k| a0[k] * 0.5), term(3), term(4), term(5)];
+    // Monotone with nonzero ends: the Bézier control points rise (or fall)
+    // throughout, so it crosses once.
+    let once: [bool; K] = std::array::from_fn(|k| {
+        let steps = [
+            m0[k],
+            m0[k] + 0.25 * a0[k],
+            5.0 * (p1[k] - p0[k]) - 2.0 * (m0[k] + m1[k]) + 0.25 * (a1[k] - a0[k]),
+            m1[k] - 0.25 * a1[k],
+            m1[k],
+        ];
+        let monotone = steps.iter().all(|&d| d >= 0.0) || steps.iter().all(|&d| d <= 0.0);
+        k < count && p0[k] * p1[k] <= 0.0 && monotone && p0[k] != 0.0 && p1[k] != 0.0
+    });
+    let cut = newton_many(&c, ([0.0; K], p0), ([1.0; K], p1), once);
+    // ∫_0^θ of the quintic, by Horner on θ·Σ c_k θ^k/(k+1).
+    const INVERSE: [f64; 6] = [1.0, 1.0 / 2.0, 1.0 / 3.0, 1.0 / 4.0, 1.0 / 5.0, 1.0 / 6.0];
+    let w: [[f64; K]; 6] = std::array::from_fn(|i| lanes(&|k| c[i][k] * INVERSE[i]));
+    let primitive = |k: usize, t: f64| t * (0..6).rev().fold(0.0, |acc, i| acc * t + w[i][k]);
+    // At θ = 1 the primitive is the sum of its coefficients.
+    let whole = lanes(&|k| (0..6).map(|i| w[i][k]).sum::<f64>());
+    let mut out = lanes(&|k| {
+        let at = primitive(k, cut[k]);
+        (at.abs() + (whole[k] - at).abs()) * h
+    });
+    for k in (0..count).filter(|&k| !once[k]) {
         let q = Quintic(std::array::from_fn(|i| c[i][k]));
-        // ∫_0^θ of the quintic, by Horner on θ·Σ c_k θ^k/(k+1).
-        const INVERSE: [f64; 6] = [1.0, 1.0 / 2.0, 1.0 / 3.0, 1.0 / 4.0, 1.0 / 5.0, 1.0 / 6.0];
-        let w: [f64; 6] = std::array::from_fn(|i| q.0[i] * INVERSE[i]);
-        let primitive = |t: f64| t * w.iter().rev().fold(0.0, |acc, c| acc * t + c);
         let (mut total, mut from) = (0.0, 0.0);
-        let mut add = |at: f64| {
+        for at in q.cuts().map(|t| primitive(k, t)).chain([whole[k]]) {
             total += (at - from).abs();
             from = at;
-        };
-        if once[k] {
-            add(primitive(cut[k]));
-        } else {
-            q.cuts().for_each(|t| add(primitive(t)));
         }
-        // At θ = 1 the primitive is the sum of its coefficients.
-        add(w.iter().sum::<f64>());
-        out[k] = total * s.h;
+        out[k] = total * h;
     }
     out
 }
@@ -594,19 +624,26 @@ impl<const L: usize> Signal<L> {
     /// change between their ends), on their quintics (`abs_integrals`),
     /// eight at a time; each lane's in the order of its steps.
     #[inline(always)]
-    fn crossings(&self, k0: usize, h: f64, fin: [f64; L], scan: &Scan<L>) -> [f64; L] {
+    fn crossings(&self, h: f64, fin: [f64; L], scan: &Scan<L>) -> [f64; L] {
         const K: usize = 8;
+        let [y, right, left, right2, left2] = self.views();
         let mut sums = [0.0; L];
-        let (mut segs, mut lanes, mut count) = ([Seg::default(); K], [0usize; K], 0);
+        let (mut steps, mut lanes, mut count) = (Steps::<K>::new(h), [0usize; K], 0);
         for (w, word) in scan.marks.iter().enumerate() {
             for l in 0..L {
                 let mut bits = word[l];
                 while bits != 0 {
                     let j = 1 + 64 * w + bits.trailing_zeros() as usize;
-                    (segs[count], lanes[count]) = (self.seg(j, k0, h, l).shifted(fin[l]), l);
+                    // Lane l's step j, as `seg` and `Seg::shifted` give it.
+                    let s = &mut steps;
+                    (s.y0[count], s.d0[count], s.e0[count]) =
+                        (y[j - 1][l] - fin[l], right[j - 1][l], right2[j - 1][l]);
+                    (s.y1[count], s.d1[count], s.e1[count]) =
+                        (y[j][l] - fin[l], left[j][l], left2[j][l]);
+                    lanes[count] = l;
                     count += 1;
                     if count == K {
-                        let v = abs_integrals(segs, count);
+                        let v = abs_integrals(&steps, count);
                         for k in 0..count {
                             sums[lanes[k]] += v[k];
                         }
@@ -616,7 +653,7 @@ impl<const L: usize> Signal<L> {
                 }
             }
         }
-        let v = abs_integrals(segs, count);
+        let v = abs_integrals(&steps, count);
         for k in 0..count {
             sums[lanes[k]] += v[k];
         }
@@ -1007,7 +1044,7 @@ impl<const L: usize> Tracker<L> {
                 }
             }
         }
-        let crossing = sig.crossings(k0, h, fin, scan);
+        let crossing = sig.crossings(h, fin, scan);
         for (l, err) in self.abs_err.iter_mut().enumerate() {
             *err += scan.sums[l] + crossing[l];
         }
@@ -1124,13 +1161,18 @@ const LANES: usize = 8;
 /// is five samples a step).
 const LANE_LAG: usize = 1 << 14;
 
-/// One thread's buffers: the simulation's scratch, and the chunks of
-/// lanes of LANES controllers and of one.
+/// One thread's chunks of lanes of LANES controllers and of one.
 #[derive(Default)]
 struct Buffers {
-    sim: Scratch,
     wide: Lanes<LANES>,
     one: Lanes<1>,
+}
+
+thread_local! {
+    /// Kept across jobs and calls: made anew for each of rayon's splits,
+    /// they were grown and faulted in again, about 1.4 MB each (5 % of a
+    /// CSTR time_sweep).
+    static BUFFERS: std::cell::RefCell<Buffers> = std::cell::RefCell::default();
 }
 
 /// A chunk of samples of L lanes, and the measures' scratch.
@@ -1636,20 +1678,33 @@ fn dominant_speed(roots: &[C], loop_: &CharPoly, plant: &Plant, (kp, ki): (f64, 
     // per root cost more than the roots themselves.
     // Fastest first (modulus times life): a root no faster than the best
     // so far cannot beat it (its residue weight is at most 1), so most
-    // residues are never needed.
+    // residues are never needed. Ordered by a bound of that product, so
+    // that the roots bounded below the best are not refined: `refined`
+    // moves a root by at most a tenth of its modulus (1.1⁶ = 1.7716, here
+    // rounded up), and life6 is at most most_life6().
     let mut fast: Vec<(f64, C)> = roots
         .iter()
         .filter(|z| z.norm_sqr() <= top * top && z.norm_sqr() > 0.0)
         .map(|&z| {
-            let z = refined(z, loop_, plant, (kp, ki));
-            (z.norm_sqr().powi(3) * life6(z, plant), z)
+            let m = z.norm_sqr().powi(3);
+            let bound = if life6(z, plant) == 1.0 {
+                m
+            } else {
+                1.78 * most_life6() * m
+            };
+            (bound, z)
         })
         .collect();
     fast.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut best = 0.0;
-    for (m, z) in fast {
-        if m <= best {
+    for (bound, z) in fast {
+        if bound <= best {
             break;
+        }
+        let z = refined(z, loop_, plant, (kp, ki));
+        let m = z.norm_sqr().powi(3) * life6(z, plant);
+        if m <= best {
+            continue;
         }
         let (_, slope) = loop_.eval_with_derivative(z, kp, ki);
         let open = poly::eval(plant.num(), z) * (-plant.delay() * z).exp();
@@ -1704,7 +1759,12 @@ fn life6(z: C, plant: &Plant) -> f64 {
         return 1.0;
     }
     let radians = z.norm_sqr().sqrt() / (2.0 * z.re.abs());
-    radians.max(1.0).min((DELAY_ANGLE / ANGLE).powi(6))
+    radians.max(1.0).min(most_life6())
+}
+
+/// The largest weight `life6` gives.
+fn most_life6() -> f64 {
+    (DELAY_ANGLE / ANGLE).powi(6)
 }
 
 /// The highest frequency where the loop gain (|kp| + |ki|/ω)|G(jω)| still
@@ -2138,7 +2198,7 @@ fn simulate(
     let done: Vec<Vec<(usize, Metrics)>> = crate::pool::run(work.len() >= 16, |min_len| {
         jobs.par_iter()
             .with_min_len(min_len)
-            .map_init(Buffers::default, |bufs, job| {
+            .map_init(Scratch::default, |sc, job| {
                 fn group<const L: usize>(
                     job: &[(usize, f64, usize)],
                     kp: &[f64],
@@ -2151,13 +2211,15 @@ fn simulate(
                         steps: std::array::from_fn(|l| job[l].2),
                     }
                 }
-                let metrics: Vec<Metrics> = if job.len() == LANES {
-                    let g = group::<LANES>(job, kp, ki);
-                    sim.measure(g, &mut bufs.sim, &mut bufs.wide).to_vec()
-                } else {
-                    let g = group::<1>(job, kp, ki);
-                    sim.measure(g, &mut bufs.sim, &mut bufs.one).to_vec()
-                };
+                let metrics: Vec<Metrics> = BUFFERS.with_borrow_mut(|bufs| {
+                    if job.len() == LANES {
+                        let g = group::<LANES>(job, kp, ki);
+                        sim.measure(g, sc, &mut bufs.wide).to_vec()
+                    } else {
+                        let g = group::<1>(job, kp, ki);
+                        sim.measure(g, sc, &mut bufs.one).to_vec()
+                    }
+                });
                 job.iter().map(|w| w.0).zip(metrics).collect()
             })
             .collect()
