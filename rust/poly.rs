@@ -275,36 +275,8 @@ fn polish(q: &[f64], z: &mut [C]) -> bool {
     }
     let w = &mut buf[..z.len()];
     w.copy_from_slice(z);
-    // Four roots at a time: one Horner chain waits on each multiply, four
-    // interleave (each root takes the same steps as on its own).
-    for group in w.chunks_mut(4) {
-        let mut settled = [false; 4];
-        settled[group.len()..].fill(true);
-        // Six steps: a start a few per cent off (the last stable neighbour
-        // of a sweep, across an unstable gap) converges in five, where
-        // four sent one warm start in eight to Aberth.
-        for _ in 0..6 {
-            let at: [C; 4] = std::array::from_fn(|k| group.get(k).copied().unwrap_or_default());
-            let (v, dv) = eval_with_derivative_many(q, at);
-            for (k, r) in group.iter_mut().enumerate() {
-                if settled[k] {
-                    continue;
-                }
-                let step = v[k] * recip(dv[k]);
-                if !step.is_finite() {
-                    return false;
-                }
-                *r -= step;
-                // After a step of 1e-9 a simple root is at rounding level
-                // (quadratic convergence); a double one is as good as it
-                // can be (eps^(1/2)).
-                settled[k] = step.norm_sqr() <= 1e-18 * r.norm_sqr();
-            }
-            if settled.iter().all(|&s| s) {
-                break;
-            }
-        }
-        if !settled.iter().all(|&s| s) {
+    for group in w.chunks_mut(POLISH_LANES) {
+        if !crate::simd::widest(Newton { q, group }) {
             return false;
         }
     }
@@ -319,6 +291,79 @@ fn polish(q: &[f64], z: &mut [C]) -> bool {
         z.copy_from_slice(w);
     }
     ok
+}
+
+/// Roots `polish` takes together: one AVX-512 register, or two of AVX2, per
+/// part (a degree-7 loop's roots in one group, where four at a time took
+/// two groups of scalar complex products).
+const POLISH_LANES: usize = 8;
+
+/// Newton's steps on a group of at most POLISH_LANES roots, lane by lane
+/// with real and imaginary parts apart, so the loops over the lanes
+/// vectorise (on the widest vectors the CPU has: `simd::widest`). The
+/// products and quotients are num-complex's, part by part, and each root
+/// takes the steps it takes alone, so the roots are the same in any group.
+/// False if a step is not finite or a root has not settled.
+struct Newton<'a> {
+    q: &'a [f64],
+    group: &'a mut [C],
+}
+
+impl crate::simd::Kernel for Newton<'_> {
+    type Output = bool;
+
+    #[inline(always)]
+    fn run(self) -> bool {
+        const K: usize = POLISH_LANES;
+        let Newton { q, group } = self;
+        let (mut re, mut im) = ([0.0; K], [0.0; K]);
+        for (k, r) in group.iter().enumerate() {
+            (re[k], im[k]) = (r.re, r.im);
+        }
+        let mut settled = [false; K];
+        settled[group.len()..].fill(true);
+        // Six steps: a start a few per cent off (the last stable neighbour
+        // of a sweep, across an unstable gap) converges in five, where
+        // four sent one warm start in eight to Aberth.
+        for _ in 0..6 {
+            // p and p' by Horner: d = d·s + v, v = v·s + c.
+            let (mut vr, mut vi, mut dr, mut di) = ([0.0; K], [0.0; K], [0.0; K], [0.0; K]);
+            for &c in q {
+                for k in 0..K {
+                    let (sr, si) = (re[k], im[k]);
+                    (dr[k], di[k]) = (
+                        dr[k] * sr - di[k] * si + vr[k],
+                        dr[k] * si + di[k] * sr + vi[k],
+                    );
+                    (vr[k], vi[k]) = (vr[k] * sr - vi[k] * si + c, vr[k] * si + vi[k] * sr);
+                }
+            }
+            for k in 0..K {
+                if settled[k] {
+                    continue;
+                }
+                // v · recip(p'), as `recip` and num-complex's product.
+                let r = 1.0 / (dr[k] * dr[k] + di[k] * di[k]);
+                let (ir, ii) = (dr[k] * r, -di[k] * r);
+                let (sr, si) = (vr[k] * ir - vi[k] * ii, vr[k] * ii + vi[k] * ir);
+                if !(sr.is_finite() && si.is_finite()) {
+                    return false;
+                }
+                (re[k], im[k]) = (re[k] - sr, im[k] - si);
+                // After a step of 1e-9 a simple root is at rounding level
+                // (quadratic convergence); a double one is as good as it
+                // can be (eps^(1/2)).
+                settled[k] = sr * sr + si * si <= 1e-18 * (re[k] * re[k] + im[k] * im[k]);
+            }
+            if settled.iter().all(|&s| s) {
+                break;
+            }
+        }
+        for (k, r) in group.iter_mut().enumerate() {
+            *r = C::new(re[k], im[k]);
+        }
+        settled.iter().all(|&s| s)
+    }
 }
 
 /// Aberth–Ehrlich iteration; a root is done when its backward error is at
@@ -482,6 +527,47 @@ mod tests {
                 z.iter().any(|y| (y - x).norm() < 1e-9),
                 "{x} missing from {z:?}"
             );
+        }
+    }
+
+    #[test]
+    fn polished_roots_are_each_root_on_its_own() {
+        // Warm starts 1 % off the roots of degree 3, 7 (one group) and 12
+        // (two): the polish finds the roots, each exactly as scalar Newton
+        // in num-complex arithmetic from its own start (same bits, whatever
+        // the group).
+        let pair = |re: f64, im: f64| [C::new(re, im), C::new(re, -im)];
+        let real = |re: f64| C::new(re, 0.0);
+        let mut all = vec![real(-0.3)];
+        all.extend(pair(-0.7, 0.7));
+        all.extend(pair(-1.1, 1.4));
+        all.extend([real(-1.5), real(-2.2)]);
+        all.extend(pair(-1.9, 2.8));
+        all.extend(pair(-0.05, 3.5));
+        all.push(real(-4.0));
+        for d in [3, 7, 12] {
+            let truth = all[..d].to_vec();
+            let p = poly_from_roots(&truth);
+            let starts: Vec<C> = truth.iter().map(|r| r * C::new(1.01, 0.004)).collect();
+            let mut z = starts.clone();
+            roots(&p, &mut z, true);
+            for (k, (&start, &got)) in starts.iter().zip(&z).enumerate() {
+                let mut r = start;
+                for _ in 0..6 {
+                    let (v, dv) = eval_with_derivative(&p, r);
+                    let step = v * recip(dv);
+                    r -= step;
+                    if step.norm_sqr() <= 1e-18 * r.norm_sqr() {
+                        break;
+                    }
+                }
+                assert_eq!(
+                    (got.re.to_bits(), got.im.to_bits()),
+                    (r.re.to_bits(), r.im.to_bits()),
+                    "{d} {k}"
+                );
+                assert!((got - truth[k]).norm() <= 1e-9 * truth[k].norm(), "{d} {k}");
+            }
         }
     }
 

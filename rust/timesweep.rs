@@ -357,6 +357,21 @@ impl Seg {
     }
 }
 
+/// Whether the quintic with these coefficients on the Hermite basis (as
+/// `Seg::basis` orders them) is monotone: its Bézier control points rise
+/// (or fall) throughout.
+#[inline(always)]
+fn monotone([p0, m0, a0, a1, m1, p1]: [f64; 6]) -> bool {
+    let steps = [
+        m0,
+        m0 + 0.25 * a0,
+        5.0 * (p1 - p0) - 2.0 * (m0 + m1) + 0.25 * (a1 - a0),
+        m1 - 0.25 * a1,
+        m1,
+    ];
+    steps.iter().all(|&d| d >= 0.0) || steps.iter().all(|&d| d <= 0.0)
+}
+
 /// K steps of a signal less its final value, lane by lane, for
 /// `abs_integrals`: the ends' values, slopes and curvatures, as a `Seg`
 /// holds them; all of one step h.
@@ -416,17 +431,9 @@ fn abs_integrals<const K: usize>(s: &Steps<K>, count: usize) -> [f64; K] {
         })
     };
     let c = [p0, m0, lanes(&|k| a0[k] * 0.5), term(3), term(4), term(5)];
-    // Monotone with nonzero ends: the Bézier control points rise (or fall)
-    // throughout, so it crosses once.
+    // Monotone with nonzero ends: it crosses once.
     let once: [bool; K] = std::array::from_fn(|k| {
-        let steps = [
-            m0[k],
-            m0[k] + 0.25 * a0[k],
-            5.0 * (p1[k] - p0[k]) - 2.0 * (m0[k] + m1[k]) + 0.25 * (a1[k] - a0[k]),
-            m1[k] - 0.25 * a1[k],
-            m1[k],
-        ];
-        let monotone = steps.iter().all(|&d| d >= 0.0) || steps.iter().all(|&d| d <= 0.0);
+        let monotone = monotone([p0[k], m0[k], a0[k], a1[k], m1[k], p1[k]]);
         k < count && p0[k] * p1[k] <= 0.0 && monotone && p0[k] != 0.0 && p1[k] != 0.0
     });
     let cut = newton_many(&c, ([0.0; K], p0), ([1.0; K], p1), once);
@@ -871,6 +878,11 @@ impl<const L: usize> Extreme<L> {
                         v + 1e-12 * v.abs()
                     };
                     let s = sig.seg(j, k0, h, l);
+                    // A monotone step peaks at an end: a sample, already
+                    // in `best` (most steps searched are on a rise).
+                    if monotone(s.basis()) {
+                        continue;
+                    }
                     if reach(y0, y1) > best[l] {
                         best[l] = best[l].max(s.max());
                     }
