@@ -75,7 +75,26 @@ impl Plant {
 
     /// G(s), with the exact delay.
     pub fn eval(&self, s: C) -> C {
-        poly::ratio(poly::eval(&self.num, s), poly::eval(&self.den, s)) * (-self.delay * s).exp()
+        let (n, d) = (poly::eval(&self.num, s), poly::eval(&self.den, s));
+        let r = if (n.is_finite() && d.is_finite()) || !s.is_finite() {
+            poly::ratio(n, d)
+        } else {
+            self.reversed(s)
+        };
+        r * (-self.delay * s).exp()
+    }
+
+    /// The rational part where num(s) or den(s) overflows (|s|^degree past
+    /// 1e308; 1e300/(s² + 0.2s + 1) at 1e160 rad/s was NaN for -1e-20):
+    /// in u = 1/s, num(s)/den(s) = (Σ num_i u^i)/(Σ den_i u^i) · u^r with r
+    /// the relative degree, the factors of u taken one at a time so that
+    /// the quotient stays in doubles until the true value leaves them.
+    fn reversed(&self, s: C) -> C {
+        // (recip squares |s|, which leaves doubles past 1e154.)
+        let u = poly::ratio(C::new(1.0, 0.0), s);
+        let tail = |p: &[f64]| p.iter().rev().fold(C::new(0.0, 0.0), |acc, &c| acc * u + c);
+        let q = poly::ratio(tail(&self.num), tail(&self.den));
+        (0..self.relative_degree()).fold(q, |acc, _| acc * u)
     }
 
     /// The delay-free plant with exp(-delay·s) replaced by `model`.

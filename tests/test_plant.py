@@ -38,6 +38,45 @@ def test_from_control_tf_and_ss():
     np.testing.assert_allclose(b.freqresp(w), ref, rtol=1e-9)
 
 
+def _decimal_response(num, den, w):
+    """num(jw)/den(jw) in decimal arithmetic, 40 digits and exponents far past
+    a double's: the reference where w^degree overflows."""
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec, ctx.Emax, ctx.Emin = 40, 10**6, -(10**6)
+
+        def at(p):
+            re, im = Decimal(0), Decimal(0)
+            x = Decimal(w)
+            for c in p:  # (re + j im)(j x) + c
+                re, im = -im * x + Decimal(c), re * x
+            return re, im
+
+        (a, b), (c, d) = at(num), at(den)
+        n2 = c * c + d * d
+        return complex(float((a * c + b * d) / n2), float((b * c - a * d) / n2))
+
+
+@pytest.mark.parametrize(
+    ("num", "den", "w"),
+    [
+        ([1e300], [1.0, 0.2, 1.0], 1e160),
+        ([1.0], [1.0, 0.2, 1.0], 1e200),
+        ([2.0, 1.0], [1.0, 3.0, 3.0, 1.0, 0.5, 1.0], 1e70),
+        ([1.0, 0.0, 4.0], [3.0, 1.0, 2.0, 1.0], 1e110),
+        ([1.0], [1.0, 1.0], 1e300),
+    ],
+)
+def test_response_where_the_polynomials_overflow(num, den, w):
+    # num(jw) or den(jw) beyond 1e308 gave NaN (the first: true -1e-20).
+    got = hinfpi.Plant(num, den).freqresp([w])[0]
+    want = _decimal_response(num, den, w)
+    assert np.isfinite(got)
+    assert got.real == pytest.approx(want.real, rel=1e-12, abs=1e-12 * abs(want))
+    assert got.imag == pytest.approx(want.imag, rel=1e-12, abs=1e-12 * abs(want))
+
+
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 8])
 def test_pade_matches_python_control(n):
     p = hinfpi.Plant([1.0], [1.0, 1.0], 2.5).approximate(hinfpi.Pade(n))
