@@ -418,7 +418,9 @@ fn aberth(q: &[f64], z: &mut [C]) -> bool {
 }
 
 /// Eigenvalues of the companion matrix: slow and robust, used only when
-/// Aberth does not converge.
+/// Aberth does not converge. NaN roots where the coefficients are not all
+/// finite or the Schur iteration does not converge (it never returned on a
+/// loop of time constant 1e78, whose coefficients left doubles).
 pub fn companion_roots(q: &[f64]) -> Vec<C> {
     let d = q.len() - 1;
     let mut m = DMatrix::<f64>::zeros(d, d);
@@ -428,7 +430,15 @@ pub fn companion_roots(q: &[f64]) -> Vec<C> {
     for i in 1..d {
         m[(i, i - 1)] = 1.0;
     }
-    m.complex_eigenvalues().iter().copied().collect()
+    let failed = || vec![C::new(f64::NAN, f64::NAN); d];
+    if !m.iter().all(|x| x.is_finite()) {
+        return failed();
+    }
+    // nalgebra's own default tolerance, and a cap on its sweeps.
+    match m.try_schur(f64::EPSILON, 1000 * d.max(1)) {
+        Some(schur) => schur.complex_eigenvalues().iter().copied().collect(),
+        None => failed(),
+    }
 }
 
 #[cfg(test)]

@@ -295,15 +295,20 @@ impl RootFinder {
         let Some(hi) = c.abscissa_bound(kp, ki, &mut ws.walk) else {
             return f64::NAN;
         };
-        let lo = match best {
-            Some(b) => b.re,
+        // `shown`: the highest line with a root shown right of it (a root
+        // Newton found, or a certified count), which bounds the abscissa
+        // from below.
+        let (lo, mut shown) = match best {
+            Some(b) => (b.re, b.re),
             None => {
                 // No root found at all: step down to a line with roots right
                 // of it, not so far that e^{τ|x|} makes the walk endless.
                 let mut x = -self.scale;
                 loop {
-                    if c.count(kp, ki, x, &mut ws.walk) != Some(0) {
-                        break x;
+                    match c.count(kp, ki, x, &mut ws.walk) {
+                        Some(0) => {}
+                        Some(_) => break (x, x),
+                        None => break (x, f64::NEG_INFINITY),
                     }
                     if -x * delay > 50.0 {
                         return f64::NAN;
@@ -314,13 +319,42 @@ impl RootFinder {
         };
         let tol = REL_TOL * (hi.abs() + lo.abs() + self.scale);
         // Every count costs a walk: past a budget of steps, no certificate.
+        // A count that cannot be certified (a root within rounding of the
+        // line) is taken as roots right of it, but shows none.
         let mut spent = 0;
         let a = bisect(lo, hi, tol, |x| {
             let n = c.count(kp, ki, x, &mut ws.walk);
             spent += ws.walk.steps;
+            if n.is_some_and(|n| n > 0) {
+                shown = shown.max(x);
+            }
             (spent <= BISECTION_STEPS).then_some(n == Some(0))
         });
-        a.unwrap_or(f64::NAN)
+        let Some(a) = a else { return f64::NAN };
+        // Where no count could be certified the bracket rose to its upper
+        // end unshown (+2.3e-200 for -7.9e-201 at time constants of 1e200):
+        // a root must be shown within what a triple root leaves unresolved
+        // in double precision. Below a count that failed on a root (a
+        // double root at the origin), lines further down show it.
+        let resolved = |shown: f64| {
+            shown.is_finite()
+                && a - shown <= tol.max(CLUSTER * (a.abs() + shown.abs() + self.scale))
+        };
+        let mut step = tol;
+        while !resolved(shown) && step <= CLUSTER * (a.abs() + self.scale) {
+            let x = a - step;
+            match c.count(kp, ki, x, &mut ws.walk) {
+                Some(0) => return f64::NAN,
+                Some(_) => shown = shown.max(x),
+                None => {}
+            }
+            step *= 10.0;
+        }
+        if resolved(shown) {
+            a
+        } else {
+            f64::NAN
+        }
     }
 
     /// Adds a root found by Newton, and its conjugate, unless already there.
@@ -398,6 +432,10 @@ fn rational_left_of(p: &[f64], x: f64, shifted: &mut Vec<f64>, buf: &mut Vec<f64
     poly::taylor_shift_in_place(shifted, x);
     poly::is_hurwitz(shifted, buf)
 }
+
+/// The relative width a cluster of roots leaves unresolved in double
+/// precision: eps^(1/3), a triple root's.
+const CLUSTER: f64 = 6.1e-6;
 
 /// The least x in (lo, hi] that `clear` accepts, to `tol`, given that it
 /// accepts hi and (by monotonicity) every larger x. Returns the accepted

@@ -1,8 +1,11 @@
+import warnings
+
 import control
 import numpy as np
 import pytest
 
 import hinfpi
+from hinfpi.errors import UncertifiedWarning
 
 from conftest import DELAYED, delta, numpy_roots
 
@@ -112,3 +115,23 @@ def test_abscissa_along_grid_rows_matches_numpy(rational):
     got = hinfpi.abscissa(rational, gp, gi)
     ref = np.vectorize(lambda p, i: numpy_roots(rational, p, i).real.max())(gp, gi)
     np.testing.assert_allclose(got, ref, atol=1e-7, rtol=1e-7)
+
+
+@pytest.mark.parametrize("scale", [1e-150, 1e-120, 1e-100, 1e100, 1e150, 1e200, 1e300])
+def test_extreme_time_scales_are_right_or_uncertified(scale):
+    # T = L = scale is the T = L = 1 loop in units of `scale` (ki scaled
+    # with it): its abscissa is that loop's over `scale`. Past what doubles
+    # hold the counts fail, and the bisection took that as roots right of
+    # every line: a positive abscissa for a stable loop (+2.3e-200 for
+    # -7.9e-201 at 1e200, 3.5e149 for -7.9e149 at 1e-150).
+    ref = float(hinfpi.abscissa(hinfpi.Plant([1.0], [1.0, 1.0], 1.0), 0.5, 0.5)) / scale
+    p = hinfpi.Plant([1.0], [scale, 1.0], scale)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        a = float(hinfpi.abscissa(p, 0.5, 0.5 / scale))
+    if np.isnan(a):
+        assert any(issubclass(w.category, UncertifiedWarning) for w in caught)
+    else:
+        assert a == pytest.approx(ref, rel=1e-9)
+    if 1e-100 <= scale <= 1e150:
+        assert a == pytest.approx(ref, rel=1e-9)
