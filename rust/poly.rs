@@ -280,6 +280,15 @@ fn polish(q: &[f64], z: &mut [C]) -> bool {
             return false;
         }
     }
+    // Past Cauchy's bound on the roots' moduli an iterate is no root (a warm
+    // start of 1e100 after a point at kp = -1e100 stayed, and the power sums,
+    // which it dominates, passed it: hostile finding).
+    let bound = 1.0 + q[1..].iter().fold(0.0, |m: f64, c| m.max((c / q[0]).abs()));
+    if w.iter()
+        .any(|r| r.norm_sqr() > bound * bound * (1.0 + 1e-9))
+    {
+        return false;
+    }
     let (e1, e2) = (-q[1] / q[0], if q.len() > 2 { q[2] / q[0] } else { 0.0 });
     let p1: C = w.iter().sum();
     let p2: C = w.iter().map(|r| r * r).sum();

@@ -23,9 +23,10 @@ use num_complex::Complex64 as C;
 const BISECTION_STEPS: usize = 2_000_000;
 /// Padé order of the model whose roots seed Newton on delay loops.
 pub(crate) const PADE_ORDER: usize = 4;
-/// Certificates are first tried at α + ε with ε this fraction of the
-/// roots' scale, then at 100×, 10⁴× and 10⁶× that: a cluster of k roots is
-/// only defined to eps^(1/k), and no line closer to it can be certified.
+/// Certificates are tried at α ± ε with ε this fraction of the root's
+/// scale (and the plant's); a delay loop's then at up to 10⁶× that, a
+/// rational one's by Routh bisection: a cluster of k roots is only defined
+/// to eps^(1/k), and no line closer to it can be certified.
 const REL_TOL: f64 = 1e-10;
 
 /// Reusable buffers for one thread's sequence of evaluations.
@@ -178,6 +179,13 @@ impl RootFinder {
     }
 
     fn rational_abscissa(&self, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
+        // Both sides, to the top root's own scale: no root right of its real
+        // part plus the tolerance, one right of it less that. One side only,
+        // to the largest root's scale, let a root lost to a warm start or
+        // a spurious one pass: an unstable loop called stable in a shuffled
+        // array (-0.0049 for +0.0027 beside roots of 1e4), 1e100 for -0.24
+        // after a point at kp = -1e100, 1.2e6 for -1e-16 at kp = 1e16
+        // (hostile findings).
         let ok = |ws: &mut Workspace| {
             let Some(top) = ws
                 .roots
@@ -192,12 +200,11 @@ impl RootFinder {
                 // Roots beyond doubles (coefficients spanning ~1e600).
                 return None;
             }
-            let scale = ws.roots.iter().map(|z| z.norm()).fold(0.0, f64::max);
-            let tol = REL_TOL * (scale + self.scale);
-            [1.0, 1e2, 1e4].into_iter().find_map(|k| {
-                rational_left_of(&ws.coeffs, top.re + k * tol, &mut ws.shifted, &mut ws.buf)
-                    .then_some(top.re)
-            })
+            let tol = REL_TOL * (top.norm() + self.scale);
+            let (c, sh, buf) = (&ws.coeffs, &mut ws.shifted, &mut ws.buf);
+            (rational_left_of(c, top.re + tol, sh, buf)
+                && !rational_left_of(c, top.re - tol, sh, buf))
+            .then_some(top.re)
         };
         self.rational_roots(kp, ki, ws, warm);
         if let Some(a) = ok(ws) {
@@ -208,17 +215,16 @@ impl RootFinder {
         if let Some(a) = ok(ws) {
             return a;
         }
-        let lo = ws
-            .roots
-            .iter()
-            .map(|z| z.re)
-            .fold(f64::NEG_INFINITY, f64::max);
-        let hi = poly::root_radius(&ws.coeffs);
-        if !(lo.is_finite() && hi.is_finite()) {
+        // A cluster (k roots are only defined to eps^(1/k)) or roots the
+        // solver did not resolve: by Routh tests alone, from a line with
+        // every root right of it to one with none (the roots' bound).
+        let r = poly::root_radius(&ws.coeffs);
+        if !r.is_finite() {
             return f64::NAN;
         }
-        let tol = REL_TOL * (hi + self.scale);
+        let tol = REL_TOL * self.scale;
         let coeffs = ws.coeffs.clone();
+        let (lo, hi) = (-r * (1.0 + 1e-9) - tol, r * (1.0 + 1e-9) + tol);
         bisect(lo, hi, tol, |x| {
             Some(rational_left_of(&coeffs, x, &mut ws.shifted, &mut ws.buf))
         })

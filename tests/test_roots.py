@@ -135,3 +135,28 @@ def test_extreme_time_scales_are_right_or_uncertified(scale):
         assert a == pytest.approx(ref, rel=1e-9)
     if 1e-100 <= scale <= 1e150:
         assert a == pytest.approx(ref, rel=1e-9)
+
+
+def test_a_point_after_a_huge_gain_is_the_point_alone():
+    # A root of 1e100 left by kp = -1e100 was a warm start the polish kept,
+    # and the certificate, one-sided to the largest root's scale, passed it:
+    # the second point came out 1e100 (hostile finding).
+    p = hinfpi.Plant([1.0], [1.0, 1.0])
+    got = hinfpi.abscissa(p, [-1e100, 0.5, -1e88, 0.5], [0.0, 0.3, 0.0, 0.3])
+    want = numpy_roots(p, 0.5, 0.3).real.max()
+    assert got[1] == pytest.approx(want, rel=1e-10)
+    assert got[3] == pytest.approx(want, rel=1e-10)
+
+
+def test_shuffled_points_of_a_spread_plant_keep_their_sign():
+    # Poles from 1e-4 to 1e4: a warm start from a distant point lost the
+    # small roots, and the one-sided check at 1e4 x 1e-10 x 1e4 passed
+    # -0.0049 for an unstable +0.0027 (hostile finding: 37 of 1.44M points).
+    den = np.poly([-1e-4, -1e-2, -1.0, -1e2, -1e4])
+    p = hinfpi.Plant([1.0], den)
+    kp = np.array([1.9, 2.05, 3.175])
+    ki = np.array([1.76, 0.135, -0.104])
+    got = hinfpi.abscissa(p, kp, ki)
+    want = [numpy_roots(p, a, b).real.max() for a, b in zip(kp, ki, strict=True)]
+    np.testing.assert_allclose(got, want, rtol=1e-8)
+    assert got[2] > 0 and not hinfpi.contains(p, kp[2], ki[2])
