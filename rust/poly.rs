@@ -34,6 +34,17 @@ pub fn modulus_bounds(p: &[f64], r: f64) -> (f64, f64) {
     (top - tail, top + tail)
 }
 
+/// Whether z is a root of p to rounding: |p(z)| within a few ulps of
+/// Σ |p_i| |z|^(n-i), the size of the terms Horner adds (z is then an
+/// exact root of a polynomial within that of p).
+pub fn is_root(p: &[f64], z: C) -> bool {
+    let r = z.norm();
+    let (v, size) = p.iter().fold((C::new(0.0, 0.0), 0.0), |(v, m), &c| {
+        (v * z + c, m * r + c.abs())
+    });
+    v.norm() <= 64.0 * f64::EPSILON * size
+}
+
 /// p(s) and p'(s) together.
 #[inline]
 pub fn eval_with_derivative(p: &[f64], s: C) -> (C, C) {

@@ -179,13 +179,13 @@ impl RootFinder {
     }
 
     fn rational_abscissa(&self, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
-        // Both sides, to the top root's own scale: no root right of its real
-        // part plus the tolerance, one right of it less that. One side only,
-        // to the largest root's scale, let a root lost to a warm start or
-        // a spurious one pass: an unstable loop called stable in a shuffled
-        // array (-0.0049 for +0.0027 beside roots of 1e4), 1e100 for -0.24
-        // after a point at kp = -1e100, 1.2e6 for -1e-16 at kp = 1e16
-        // (hostile findings).
+        // No root right of the top root's real part plus a tolerance of its
+        // own scale, and the top root a root to rounding. To the largest
+        // root's scale, and without the second test, a root lost to a warm
+        // start or a spurious one passed: an unstable loop called stable in
+        // a shuffled array (-0.0049 for +0.0027 beside roots of 1e4), 1e100
+        // for -0.24 after a point at kp = -1e100, 1.2e6 for -1e-16 at
+        // kp = 1e16 (hostile findings).
         let ok = |ws: &mut Workspace| {
             let Some(top) = ws
                 .roots
@@ -202,9 +202,7 @@ impl RootFinder {
             }
             let tol = REL_TOL * (top.norm() + self.scale);
             let (c, sh, buf) = (&ws.coeffs, &mut ws.shifted, &mut ws.buf);
-            (rational_left_of(c, top.re + tol, sh, buf)
-                && !rational_left_of(c, top.re - tol, sh, buf))
-            .then_some(top.re)
+            (poly::is_root(c, top) && rational_left_of(c, top.re + tol, sh, buf)).then_some(top.re)
         };
         self.rational_roots(kp, ki, ws, warm);
         if let Some(a) = ok(ws) {
