@@ -81,6 +81,11 @@ impl Plant {
         } else {
             self.reversed(s)
         };
+        // Past w·delay ~ 1e308 the phase leaves doubles: a response that is
+        // 0 there is 0 whatever it is (it was NaN for 1e-2464).
+        if r.norm_sqr() == 0.0 {
+            return r;
+        }
         r * (-self.delay * s).exp()
     }
 

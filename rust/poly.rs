@@ -42,7 +42,8 @@ pub fn is_root(p: &[f64], z: C) -> bool {
     let (v, size) = p.iter().fold((C::new(0.0, 0.0), 0.0), |(v, m), &c| {
         (v * z + c, m * r + c.abs())
     });
-    v.norm() <= 64.0 * f64::EPSILON * size
+    // (An overflow shows nothing: inf <= inf passed 9.2e49 as a root.)
+    size.is_finite() && v.norm() <= 64.0 * f64::EPSILON * size
 }
 
 /// p(s) and p'(s) together.

@@ -143,7 +143,8 @@ impl RootFinder {
     }
 
     /// `left_of`, None where the delay loop's count could not be certified
-    /// (a root within rounding of the line).
+    /// (a root within rounding of the line) or a rational loop's shifted
+    /// polynomial leaves doubles.
     pub fn left_of_certified(&self, kp: f64, ki: f64, x: f64, ws: &mut Workspace) -> Option<bool> {
         match &self.counter {
             Some(c) => {
@@ -154,12 +155,7 @@ impl RootFinder {
             }
             None => {
                 self.cp.coeffs_into(kp, ki, &mut ws.coeffs);
-                Some(rational_left_of(
-                    &ws.coeffs,
-                    x,
-                    &mut ws.shifted,
-                    &mut ws.buf,
-                ))
+                rational_clear(&ws.coeffs, x, &mut ws.shifted, &mut ws.buf)
             }
         }
     }
@@ -215,18 +211,36 @@ impl RootFinder {
         }
         // A cluster (k roots are only defined to eps^(1/k)) or roots the
         // solver did not resolve: by Routh tests alone, from a line with
-        // every root right of it to one with none (the roots' bound).
+        // every root right of it to one with none (the roots' bound),
+        // halving in asinh(x/scale): the width near 0 and the orders of
+        // magnitude far from it (a bound of 2e300 and an abscissa of
+        // -1e-200 are a thousand plain halvings apart: 9.2e49 came back,
+        // hostile finding). NaN where a shifted polynomial leaves doubles.
         let r = poly::root_radius(&ws.coeffs);
-        if !r.is_finite() {
+        let tol = REL_TOL * self.scale;
+        let (mut lo, mut hi) = (-r * (1.0 + 1e-9) - tol, r * (1.0 + 1e-9) + tol);
+        if !(lo.is_finite() && hi.is_finite()) {
             return f64::NAN;
         }
-        let tol = REL_TOL * self.scale;
-        let coeffs = ws.coeffs.clone();
-        let (lo, hi) = (-r * (1.0 + 1e-9) - tol, r * (1.0 + 1e-9) + tol);
-        bisect(lo, hi, tol, |x| {
-            Some(rational_left_of(&coeffs, x, &mut ws.shifted, &mut ws.buf))
-        })
-        .unwrap_or(f64::NAN)
+        let scale = self.scale.max(f64::MIN_POSITIVE);
+        let t = |x: f64| (x / scale).asinh();
+        for _ in 0..400 {
+            if hi - lo <= tol {
+                break;
+            }
+            let mid = scale * (0.5 * (t(lo) + t(hi))).sinh();
+            let mid = if mid > lo && mid < hi {
+                mid
+            } else {
+                0.5 * (lo + hi)
+            };
+            match rational_clear(&ws.coeffs, mid, &mut ws.shifted, &mut ws.buf) {
+                None => return f64::NAN,
+                Some(true) => hi = mid,
+                Some(false) => lo = mid,
+            }
+        }
+        hi
     }
 
     fn delay_abscissa(&self, c: &Counter, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
@@ -431,10 +445,19 @@ impl RootFinder {
 
 /// Every root of the polynomial `p` strictly left of Re s = x (Routh on p(z + x)).
 fn rational_left_of(p: &[f64], x: f64, shifted: &mut Vec<f64>, buf: &mut Vec<f64>) -> bool {
+    rational_clear(p, x, shifted, buf) == Some(true)
+}
+
+/// `rational_left_of`, None where the shifted polynomial leaves doubles
+/// (its infinite coefficients passed the Routh test).
+fn rational_clear(p: &[f64], x: f64, shifted: &mut Vec<f64>, buf: &mut Vec<f64>) -> Option<bool> {
     shifted.clear();
     shifted.extend_from_slice(p);
     poly::taylor_shift_in_place(shifted, x);
-    poly::is_hurwitz(shifted, buf)
+    shifted
+        .iter()
+        .all(|c| c.is_finite())
+        .then(|| poly::is_hurwitz(shifted, buf))
 }
 
 /// The relative width a cluster of roots leaves unresolved in double

@@ -160,3 +160,32 @@ def test_shuffled_points_of_a_spread_plant_keep_their_sign():
     want = [numpy_roots(p, a, b).real.max() for a, b in zip(kp, ki, strict=True)]
     np.testing.assert_allclose(got, want, rtol=1e-8)
     assert got[2] > 0 and not hinfpi.contains(p, kp[2], ki[2])
+
+
+def test_extreme_gains_are_right_or_uncertified():
+    # s² + (1 + kp) s + ki at kp = 1e300, ki = 1e100: roots -1e300 and, by
+    # their product, -ki/(1 + kp) = -1e-200. The loop's values overflowed
+    # at a spurious root of 9.2e49, and the residual and Routh tests passed
+    # it on infinities (hostile finding).
+    p = hinfpi.Plant([1.0], [1.0, 1.0])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        a = float(hinfpi.abscissa(p, 1e300, 1e100))
+    if np.isnan(a):
+        assert any(issubclass(w.category, UncertifiedWarning) for w in caught)
+    else:
+        assert -1e-200 - 1e-10 <= a <= 1e-10
+    # ki = 1e100 on a second-order num: the finite roots are num's to 1e-100
+    # (-0.178609 ± 0.2136j), the third near -1e100 · 0.218. It came back 0.0
+    # (old: 7.6e38); to 1e-10 of the plant's scale (its pole at -73).
+    num = [0.2183326740041556, 0.07799236293920934, 0.01692983024899531]
+    q = hinfpi.Plant(num, [1.0, 73.7988214031019, 48.44057413310293])
+    assert float(hinfpi.abscissa(q, 0.0, 1e100)) == pytest.approx(
+        np.roots(num).real.max(), abs=1e-8
+    )
+
+
+def test_response_is_zero_where_the_phase_leaves_doubles():
+    # w·delay past 1e308: exp(-jw·delay) is NaN, but |G| = 1e-2464 is 0.
+    p = hinfpi.Plant([1.0], np.poly([-1.0] * 8), 2.5)
+    np.testing.assert_array_equal(p.freqresp([1e308, 1.7e308]), [0.0, 0.0])
