@@ -218,29 +218,19 @@ impl RootFinder {
         // hostile finding). NaN where a shifted polynomial leaves doubles.
         let r = poly::root_radius(&ws.coeffs);
         let tol = REL_TOL * self.scale;
-        let (mut lo, mut hi) = (-r * (1.0 + 1e-9) - tol, r * (1.0 + 1e-9) + tol);
+        let (lo, hi) = (-r * (1.0 + 1e-9) - tol, r * (1.0 + 1e-9) + tol);
         if !(lo.is_finite() && hi.is_finite()) {
             return f64::NAN;
         }
         let scale = self.scale.max(f64::MIN_POSITIVE);
         let t = |x: f64| (x / scale).asinh();
-        for _ in 0..400 {
-            if hi - lo <= tol {
-                break;
-            }
-            let mid = scale * (0.5 * (t(lo) + t(hi))).sinh();
-            let mid = if mid > lo && mid < hi {
-                mid
-            } else {
-                0.5 * (lo + hi)
-            };
-            match rational_clear(&ws.coeffs, mid, &mut ws.shifted, &mut ws.buf) {
-                None => return f64::NAN,
-                Some(true) => hi = mid,
-                Some(false) => lo = mid,
-            }
-        }
-        hi
+        bisect(
+            (lo, hi),
+            tol,
+            |a, b| scale * (0.5 * (t(a) + t(b))).sinh(),
+            |x| rational_clear(&ws.coeffs, x, &mut ws.shifted, &mut ws.buf),
+        )
+        .unwrap_or(f64::NAN)
     }
 
     fn delay_abscissa(&self, c: &Counter, kp: f64, ki: f64, ws: &mut Workspace, warm: bool) -> f64 {
@@ -340,14 +330,19 @@ impl RootFinder {
         // A count that cannot be certified (a root within rounding of the
         // line) is taken as roots right of it, but shows none.
         let mut spent = 0;
-        let a = bisect(lo, hi, tol, |x| {
-            let n = c.count(kp, ki, x, &mut ws.walk);
-            spent += ws.walk.steps;
-            if n.is_some_and(|n| n > 0) {
-                shown = shown.max(x);
-            }
-            (spent <= BISECTION_STEPS).then_some(n == Some(0))
-        });
+        let a = bisect(
+            (lo, hi),
+            tol,
+            |a, b| 0.5 * (a + b),
+            |x| {
+                let n = c.count(kp, ki, x, &mut ws.walk);
+                spent += ws.walk.steps;
+                if n.is_some_and(|n| n > 0) {
+                    shown = shown.max(x);
+                }
+                (spent <= BISECTION_STEPS).then_some(n == Some(0))
+            },
+        );
         let Some(a) = a else { return f64::NAN };
         // Where no count could be certified the bracket rose to its upper
         // end unshown (+2.3e-200 for -7.9e-201 at time constants of 1e200):
@@ -468,10 +463,12 @@ const CLUSTER: f64 = 6.1e-6;
 /// accepts hi and (by monotonicity) every larger x. Returns the accepted
 /// end, so that the answer errs towards instability.
 /// None when `clear` gives up (None).
+/// `split(lo, hi)` chooses each point tried (the midpoint where it does
+/// not fall strictly inside).
 fn bisect(
-    mut lo: f64,
-    mut hi: f64,
+    (mut lo, mut hi): (f64, f64),
     tol: f64,
+    split: impl Fn(f64, f64) -> f64,
     mut clear: impl FnMut(f64) -> Option<bool>,
 ) -> Option<f64> {
     if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
@@ -481,7 +478,10 @@ fn bisect(
         if hi - lo <= tol {
             break;
         }
-        let mid = 0.5 * (lo + hi);
+        let mid = match split(lo, hi) {
+            m if m > lo && m < hi => m,
+            _ => 0.5 * (lo + hi),
+        };
         if clear(mid)? {
             hi = mid;
         } else {
